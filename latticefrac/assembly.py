@@ -1,0 +1,112 @@
+"""Global stiffness: sparsity pattern and scatter map built once, values refilled in place."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from latticefrac.kernels import assembly as kernels
+from latticefrac.lattice import Lattice
+
+
+@dataclass(frozen=True, eq=False)
+class Pattern:
+    """The 3 x 3 block CSR pattern of the global matrix and the maps that refill it.
+
+    node_ptr (n+1,), node_cols (nb,): the node graph with the diagonal; dof_ptr (3n+1,),
+    dof_cols (9 nb,): the dof CSR pattern; diag_block (n,), offdiag_block (m, 2): positions in
+    each node's neighbour list; incident_ptr, incident_element, incident_side: elements per node.
+    """
+
+    n_nodes: int
+    node_ptr: np.ndarray
+    node_cols: np.ndarray
+    dof_ptr: np.ndarray
+    dof_cols: np.ndarray
+    diag_block: np.ndarray
+    offdiag_block: np.ndarray
+    incident_ptr: np.ndarray
+    incident_element: np.ndarray
+    incident_side: np.ndarray
+
+    @property
+    def nnz(self) -> int:
+        return int(self.dof_cols.shape[0])
+
+    def matrix(self, data: np.ndarray) -> sp.csr_matrix:
+        """A CSR matrix sharing ``data`` (no copy)."""
+        n = 3 * self.n_nodes
+        return sp.csr_matrix((data, self.dof_cols, self.dof_ptr), shape=(n, n), copy=False)
+
+
+def build_pattern(lattice: Lattice) -> Pattern:
+    n = lattice.n_nodes
+    el = lattice.elements.astype(np.int64)
+    m = len(el)
+    i, j = el[:, 0], el[:, 1]
+    diag = np.arange(n, dtype=np.int64)
+    keys = np.unique(np.concatenate([i * n + j, j * n + i, diag * n + diag]))
+    rows = keys // n
+    node_cols = keys - rows * n
+    node_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n), out=node_ptr[1:])
+    diag_block = np.searchsorted(keys, diag * n + diag) - node_ptr[:-1]
+    offdiag_block = np.empty((m, 2), dtype=np.int64)
+    offdiag_block[:, 0] = np.searchsorted(keys, i * n + j) - node_ptr[i]
+    offdiag_block[:, 1] = np.searchsorted(keys, j * n + i) - node_ptr[j]
+    ends = np.concatenate([i, j])
+    order = np.argsort(ends, kind="stable")
+    incident_element = np.concatenate([np.arange(m), np.arange(m)])[order]
+    incident_side = np.concatenate([np.zeros(m, np.int64), np.ones(m, np.int64)])[order]
+    incident_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(ends, minlength=n), out=incident_ptr[1:])
+    index_type = np.int32 if 9 * len(keys) < 2**31 - 1 else np.int64
+    dof_ptr = np.empty(3 * n + 1, dtype=index_type)
+    dof_cols = np.empty(9 * len(keys), dtype=index_type)
+    kernels.expand_block_pattern(node_ptr, node_cols, dof_ptr, dof_cols)
+    return Pattern(n, node_ptr, node_cols, dof_ptr, dof_cols, diag_block, offdiag_block,
+                   incident_ptr, incident_element.astype(np.int64), incident_side)
+
+
+def refill(pattern: Pattern, elements: np.ndarray, element_matrices: np.ndarray,
+           data: np.ndarray, node_ids: np.ndarray | None = None) -> np.ndarray:
+    """Write the CSR values (of the rows of node_ids, all by default) into ``data`` in place."""
+    ids = np.arange(pattern.n_nodes, dtype=np.int64) if node_ids is None else node_ids
+    kernels.refill_block_rows(element_matrices, elements, pattern.node_ptr, pattern.diag_block,
+                              pattern.incident_ptr, pattern.incident_element,
+                              pattern.incident_side, pattern.offdiag_block, ids, data)
+    return data
+
+
+@dataclass(frozen=True, eq=False)
+class Partition:
+    """Free/prescribed split of the dofs and the gather map of the free-free block."""
+
+    free: np.ndarray  # (nf,) dof ids
+    prescribed: np.ndarray  # (np,) dof ids
+    free_ptr: np.ndarray
+    free_cols: np.ndarray
+    gather_index: np.ndarray  # (nnz_ff,) positions in the full data
+
+    def free_matrix(self, full_data: np.ndarray, out: np.ndarray | None = None) -> sp.csr_matrix:
+        if out is None:
+            out = np.empty(self.gather_index.shape[0])
+        kernels.gather(full_data, self.gather_index, out)
+        nf = len(self.free)
+        return sp.csr_matrix((out, self.free_cols, self.free_ptr), shape=(nf, nf), copy=False)
+
+
+def partition(pattern: Pattern, prescribed: np.ndarray) -> Partition:
+    """Split the dofs; the free-free pattern is the full one sliced, its values a gather."""
+    n = 3 * pattern.n_nodes
+    mask = np.ones(n, dtype=bool)
+    mask[prescribed] = False
+    free = np.flatnonzero(mask)
+    # positions + 1 so that slicing cannot mistake the first entry for an explicit zero
+    positions = pattern.matrix(np.arange(1, pattern.nnz + 1, dtype=np.float64))
+    block = positions[free][:, free].tocsr()
+    block.sort_indices()
+    return Partition(free, np.sort(prescribed), block.indptr, block.indices,
+                     block.data.astype(np.int64) - 1)

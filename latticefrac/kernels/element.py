@@ -1,0 +1,153 @@
+"""Structural-element kernels (Section 2 of the paper).
+
+Shapes: m elements, g Gauss points per facet. All arrays float64 / int64, C-contiguous.
+"""
+
+import numpy as np
+from numba import prange
+
+from latticefrac.kernels.options import njit_parallel
+
+
+@njit_parallel
+def gauss_point_geometry(nodes, elements, facets, xi, weights, thickness,
+                         length, facet_length, beta, alpha, r1, ecc, b_matrix, weight_factor):
+    """Member and Gauss-point geometry and the B-matrix of eq. (14).
+
+    Inputs: nodes (n, 2); elements (m, 2); facets (m, 2, 2) facet end points; xi, weights (g,)
+    Gauss-Legendre points and weights on [-1, 1]; thickness (scalar, out of plane).
+    Outputs (written in place): length L (m,), facet_length h (m,), beta (m,) member angle to
+    global x, alpha (m,) facet-normal angle to the member axis (Fig. 4), r1 and ecc (m, g) the
+    axial distance from node 1 and the offset e of each Gauss point (Fig. 3), b_matrix
+    (m, g, 2, 6) = B_g^{alpha beta} of eq. (14), weight_factor (m, g) = t h w_i / (2 L), so that
+    eq. (18) reads K = sum_i weight_factor_i B_i^T C B_i.
+    """
+    m = elements.shape[0]
+    ng = xi.shape[0]
+    for k in prange(m):
+        i = elements[k, 0]
+        j = elements[k, 1]
+        dx = nodes[j, 0] - nodes[i, 0]
+        dy = nodes[j, 1] - nodes[i, 1]
+        L = np.sqrt(dx * dx + dy * dy)
+        ex0 = dx / L
+        ex1 = dy / L
+        # local y axis: x axis turned +90 degrees
+        ey0 = -ex1
+        ey1 = ex0
+        px = facets[k, 0, 0]
+        py = facets[k, 0, 1]
+        qx = facets[k, 1, 0]
+        qy = facets[k, 1, 1]
+        tx = qx - px
+        ty = qy - py
+        h = np.sqrt(tx * tx + ty * ty)
+        # facet normal, oriented from particle 1 towards particle 2
+        nx = ty / h
+        ny = -tx / h
+        if nx * ex0 + ny * ex1 < 0.0:
+            nx = -nx
+            ny = -ny
+        ca = nx * ex0 + ny * ex1
+        sa = nx * ey0 + ny * ey1
+        a = np.arctan2(sa, ca)
+        b = np.arctan2(ex1, ex0)
+        length[k] = L
+        facet_length[k] = h
+        beta[k] = b
+        alpha[k] = a
+        cab = np.cos(a + b)
+        sab = np.sin(a + b)
+        cx = 0.5 * (px + qx)
+        cy = 0.5 * (py + qy)
+        for g in range(ng):
+            gx = cx + 0.5 * xi[g] * tx - nodes[i, 0]
+            gy = cy + 0.5 * xi[g] * ty - nodes[i, 1]
+            rr1 = gx * ex0 + gy * ex1
+            e = gx * ey0 + gy * ey1
+            rr2 = L - rr1
+            r1[k, g] = rr1
+            ecc[k, g] = e
+            weight_factor[k, g] = thickness * h * weights[g] / (2.0 * L)
+            bm = b_matrix[k, g]
+            bm[0, 0] = -cab
+            bm[0, 1] = -sab
+            bm[0, 2] = e * ca - rr1 * sa
+            bm[0, 3] = cab
+            bm[0, 4] = sab
+            bm[0, 5] = -e * ca - rr2 * sa
+            bm[1, 0] = sab
+            bm[1, 1] = -cab
+            bm[1, 2] = -e * sa - rr1 * ca
+            bm[1, 3] = -sab
+            bm[1, 4] = cab
+            bm[1, 5] = e * sa - rr2 * ca
+
+
+@njit_parallel
+def element_stiffness(b_matrix, weight_factor, normal_modulus, shear_modulus, secant_ratio,
+                      element_ids, out):
+    """Element stiffness matrices, eq. (18): K = sum_i t h w_i / (2 L) B_i^T C B_i.
+
+    b_matrix (m, g, 2, 6), weight_factor (m, g); normal_modulus E_n and shear_modulus E_s
+    (scalars, MPa); secant_ratio (m, g) multiplies both moduli at each Gauss point (fracture,
+    eq. 23), or has shape (0, 0) for an undamaged lattice; element_ids (k,) the elements to
+    (re)compute; out (m, 6, 6) written only at those elements.
+    """
+    ng = b_matrix.shape[1]
+    has_ratio = secant_ratio.shape[0] > 0
+    for kk in prange(element_ids.shape[0]):
+        k = element_ids[kk]
+        ke = out[k]
+        for a in range(6):
+            for b in range(6):
+                ke[a, b] = 0.0
+        for g in range(ng):
+            scale = weight_factor[k, g]
+            if has_ratio:
+                scale *= secant_ratio[k, g]
+            cn = scale * normal_modulus
+            cs = scale * shear_modulus
+            bm = b_matrix[k, g]
+            for a in range(6):
+                na = cn * bm[0, a]
+                sa = cs * bm[1, a]
+                for b in range(a, 6):
+                    ke[a, b] += na * bm[0, b] + sa * bm[1, b]
+        for a in range(6):
+            for b in range(a + 1, 6):
+                ke[b, a] = ke[a, b]
+
+
+@njit_parallel
+def facet_jumps_and_stresses(b_matrix, length, elements, displacement, normal_modulus,
+                             shear_modulus, secant_ratio, jump, stress):
+    """Relative displacements u_hat_g = B_g U (eq. 13) and tractions (eq. 15) at Gauss points.
+
+    displacement (3 n,) global dofs (u, v, theta per node); length (m,) L; secant_ratio (m, g)
+    or (0, 0) as in ``element_stiffness``. Outputs jump (m, g, 2) [mm] as (normal, tangential)
+    and stress (m, g, 2) [MPa] = C u_hat / L.
+    """
+    m = elements.shape[0]
+    ng = b_matrix.shape[1]
+    has_ratio = secant_ratio.shape[0] > 0
+    for k in prange(m):
+        i = elements[k, 0]
+        j = elements[k, 1]
+        ue = np.empty(6)
+        for a in range(3):
+            ue[a] = displacement[3 * i + a]
+            ue[3 + a] = displacement[3 * j + a]
+        inv_l = 1.0 / length[k]
+        for g in range(ng):
+            bm = b_matrix[k, g]
+            wn = 0.0
+            ws = 0.0
+            for a in range(6):
+                wn += bm[0, a] * ue[a]
+                ws += bm[1, a] * ue[a]
+            jump[k, g, 0] = wn
+            jump[k, g, 1] = ws
+            r = secant_ratio[k, g] if has_ratio else 1.0
+            stress[k, g, 0] = r * normal_modulus * wn * inv_l
+            stress[k, g, 1] = r * shear_modulus * ws * inv_l

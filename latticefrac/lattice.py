@@ -1,0 +1,76 @@
+"""The discrete geometry: particles (one node each), structural elements and their facets.
+
+Units: lengths in mm throughout (the thickness too). Dof order: 3 i + (0: u, 1: v, 2: theta),
+theta counter-clockwise in radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Particles:
+    """Particle outlines for drawing and areas: polygon of particle i is
+    vertices[offsets[i]:offsets[i+1]] (counter-clockwise, not closed)."""
+
+    vertices: np.ndarray  # (k, 2) float64, mm
+    offsets: np.ndarray  # (n + 1,) int64
+
+    def polygon(self, i: int) -> np.ndarray:
+        return self.vertices[self.offsets[i]:self.offsets[i + 1]]
+
+    def areas(self) -> np.ndarray:
+        """(n,) particle areas in mm^2 (shoelace formula)."""
+        v = self.vertices
+        nxt = np.arange(1, len(v) + 1)
+        nxt[self.offsets[1:] - 1] = self.offsets[:-1]
+        cross = v[:, 0] * v[nxt, 1] - v[nxt, 0] * v[:, 1]
+        return 0.5 * np.add.reduceat(cross, self.offsets[:-1]) if len(v) else np.zeros(0)
+
+
+@dataclass(frozen=True, eq=False)
+class Lattice:
+    """Nodes, elements and facets.
+
+    nodes (n, 2) mm; elements (m, 2) int64 node pairs (i < j not required); facets (m, 2, 2)
+    end points of the facet shared by the two particles of each element, mm; thickness t, mm
+    (the paper's depth 1). ``particles`` is optional (outlines for drawing). ``node_sets`` names
+    groups of nodes (edges of the domain, gmsh physical groups). ``notes`` records what the
+    generator removed or changed, for the run summary.
+    """
+
+    nodes: np.ndarray
+    elements: np.ndarray
+    facets: np.ndarray
+    thickness: float = 1.0
+    particles: Particles | None = None
+    node_sets: dict = field(default_factory=dict)
+    notes: tuple = ()
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.nodes.shape[0])
+
+    @property
+    def n_elements(self) -> int:
+        return int(self.elements.shape[0])
+
+    @property
+    def n_dofs(self) -> int:
+        return 3 * self.n_nodes
+
+    def node_set(self, name: str) -> np.ndarray:
+        """Node ids of a named set; a clear error lists the known names."""
+        try:
+            return self.node_sets[name]
+        except KeyError:
+            known = ", ".join(sorted(self.node_sets)) or "none"
+            raise KeyError(f"node set {name!r} not found; known sets: {known}") from None
+
+    def bounding_box(self) -> tuple[float, float, float, float]:
+        lo = self.nodes.min(axis=0)
+        hi = self.nodes.max(axis=0)
+        return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])

@@ -1,0 +1,107 @@
+"""Linear-elastic solve: the model is built once, then solved (and re-solved) cheaply."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from latticefrac import assembly, elements
+from latticefrac.constraints import check_rigid_body_suppressed
+from latticefrac.dofs import rigid_body_modes
+from latticefrac.errors import SolverError
+from latticefrac.problem import Problem
+from latticefrac.solvers import make_solver
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """Everything built once per problem: Gauss-point geometry, pattern, free/prescribed split,
+    and the preallocated element matrices and CSR values."""
+
+    problem: Problem
+    geometry: elements.ElementGeometry
+    pattern: assembly.Pattern
+    split: assembly.Partition
+    element_matrices: np.ndarray  # (m, 6, 6)
+    data: np.ndarray  # (nnz,) full CSR values
+    free_data: np.ndarray  # (nnz_ff,)
+    timings: dict
+
+    def assemble(self, secant_ratio=None, element_ids=None, node_ids=None):
+        """Refill element matrices (all, or element_ids) and the CSR values (all rows, or the
+        rows of node_ids) in place; return the full and the free-free matrices."""
+        mat = self.problem.material
+        elements.element_stiffness(self.geometry, mat.normal_modulus, mat.shear_modulus,
+                                   secant_ratio, element_ids, out=self.element_matrices)
+        assembly.refill(self.pattern, self.problem.lattice.elements, self.element_matrices, self.data, node_ids)
+        full = self.pattern.matrix(self.data)
+        return full, self.split.free_matrix(self.data, out=self.free_data)
+
+
+def build_model(problem: Problem) -> Model:
+    t = {}
+    t0 = time.perf_counter()
+    geometry = elements.build_element_geometry(problem.lattice, problem.gauss_points)
+    t["geometry_seconds"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pattern = assembly.build_pattern(problem.lattice)
+    split = assembly.partition(pattern, problem.supports.dofs)
+    t["pattern_seconds"] = time.perf_counter() - t0
+    m = problem.lattice.n_elements
+    return Model(problem, geometry, pattern, split, np.zeros((m, 6, 6)), np.zeros(pattern.nnz),
+                 np.zeros(len(split.gather_index)), t)
+
+
+@dataclass(frozen=True, eq=False)
+class ElasticResult:
+    """displacement (3n,) mm/rad; reactions (3n,) N or N mm, nonzero only at prescribed dofs;
+    jump and stress (m, g, 2) at the Gauss points (normal, tangential), mm and MPa;
+    load: the sum of reactions over problem.loaded (N); solver statistics and timings."""
+
+    displacement: np.ndarray
+    reactions: np.ndarray
+    jump: np.ndarray
+    stress: np.ndarray
+    load: float
+    solver: dict
+    timings: dict
+    relative_residual: float
+
+
+def solve(problem: Problem, solver="auto", model: Model | None = None, **solver_options) -> ElasticResult:
+    """Solve K u = f with the prescribed displacements of ``problem.supports``.
+
+    Raises UnderConstrainedError if a rigid-body motion is left free (checked before any
+    factorisation), SolverError if the solver fails.
+    """
+    lat = problem.lattice
+    check_rigid_body_suppressed(lat.nodes, lat.elements, problem.supports.dofs)
+    model = build_model(problem) if model is None else model
+    timings = dict(model.timings)
+    t0 = time.perf_counter()
+    full, kff = model.assemble()
+    timings["assembly_seconds"] = time.perf_counter() - t0
+    free = model.split.free
+    u = np.zeros(lat.n_dofs)
+    u[problem.supports.dofs] = problem.supports.values
+    f = problem.force_vector()
+    rhs = f[free] - (full @ u)[free]
+    near_nullspace = rigid_body_modes(lat.nodes)[free]
+    linear = make_solver(solver, len(free), near_nullspace, **solver_options)
+    linear.update(kff)
+    u[free] = linear.solve(rhs)
+    if not np.isfinite(u).all():
+        raise SolverError(f"solver {linear.name} returned non-finite displacements")
+    internal = full @ u
+    residual = np.linalg.norm(internal[free] - f[free]) / max(np.linalg.norm(rhs), 1e-300)
+    reactions = np.zeros(lat.n_dofs)
+    reactions[problem.supports.dofs] = internal[problem.supports.dofs] - f[problem.supports.dofs]
+    t0 = time.perf_counter()
+    mat = problem.material
+    jump, stress = elements.facet_jumps_and_stresses(model.geometry, lat, u, mat.normal_modulus, mat.shear_modulus)
+    timings["stress_seconds"] = time.perf_counter() - t0
+    stats = linear.stats.as_dict()
+    return ElasticResult(u, reactions, jump, stress, float(reactions[problem.loaded].sum()), stats, timings,
+                         float(residual))
