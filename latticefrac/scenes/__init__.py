@@ -1,0 +1,39 @@
+"""Built-in scenes: the paper's examples, each at once an example, a test at small size and a
+benchmark at large size. A scene is a parameter dataclass plus a function returning a
+``SceneResult`` (a JSON-ready summary and arrays for figures)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+from latticefrac.errors import InputError
+
+
+@dataclass(frozen=True)
+class SceneResult:
+    summary: dict
+    arrays: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    description: str
+    params: type
+    run: Callable
+    figure: Callable | None = None  # (result, path) -> None; imported lazily (matplotlib)
+
+
+def registry() -> dict[str, Scene]:
+    from latticefrac.scenes import elastic
+
+    scenes = [elastic.TABLE1, elastic.UNIAXIAL, elastic.BEAM]
+    return {s.name: s for s in scenes}
+
+
+def get(name: str) -> Scene:
+    scenes = registry()
+    if name not in scenes:
+        raise InputError(f"unknown scene {name!r}; built-in scenes: {', '.join(scenes)}")
+    return scenes[name]

@@ -1,0 +1,86 @@
+"""The command line, the README quick start, and import-time behaviour."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from latticefrac.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+def test_scenes_lists_every_scene_with_one_line(capsys):
+    assert main(["scenes"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split()[0] for line in lines] == ["table1", "uniaxial", "beam"]
+
+
+def test_run_table1_json_to_stdout(capsys):
+    assert main(["run", "table1", "--json", "-", "-q"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["zero_eigenvalues"]["1"] == {"1elm": 4, "2elm": 5, "3elm": 3, "4elm": 4}
+    assert summary["zero_eigenvalues"]["2"] == {"1elm": 3, "2elm": 3, "3elm": 3, "4elm": 3}
+    assert summary["wall_seconds"] > 0
+
+
+def test_run_toml_scene_file_with_override(tmp_path, capsys):
+    scene = tmp_path / "beam.toml"
+    scene.write_text('scene = "beam"\ndepth_divisions = [2, 4]\narrangements = ["square"]\nload = 3.0\n')
+    out = tmp_path / "beam.json"
+    assert main(["run", str(scene), "--set", "load=2.0", "--json", str(out), "-q"]) == 0
+    summary = json.loads(out.read_text())
+    assert summary["parameters"]["load"] == 2.0
+    assert [r["depth_divisions"] for r in summary["errors"]] == [2, 4]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "nosuch"], "unknown scene 'nosuch'"),
+    (["run", "beam", "--set", "depht=3"], "unknown parameter 'depht'"),
+    (["run", "beam", "--set", "depth=-1"], "'depth' must be > 0"),
+    (["run", "beam", "--set", "gauss_points=two"], "'gauss_points': cannot read 'two' as int"),
+    (["run", "uniaxial", "--set", "solver=magic"], "'solver': 'magic' is not one of"),
+    (["run", "beam", "--set", "depth"], "--set expects key=value"),
+])
+def test_bad_input_is_refused_with_a_named_message(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_import_compiles_nothing():
+    code = ("import latticefrac, latticefrac.static, latticefrac.generate, latticefrac.scenes.elastic\n"
+            "from latticefrac.kernels import element, assembly, sampling\n"
+            "import numba\n"
+            "compiled = [k for m in (element, assembly, sampling) for k, f in vars(m).items()\n"
+            "            if isinstance(f, numba.core.registry.CPUDispatcher) and f.signatures]\n"
+            "print(compiled)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def quick_start_commands() -> list[str]:
+    """The two commands of the README's quick start (the first two in the first code block)."""
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"```(?:bash|sh)?\n(.*?)```", text, re.S).group(1)
+    return [line for line in block.splitlines() if line.strip() and not line.startswith("#")][:2]
+
+
+def test_readme_quick_start_main_job_runs(tmp_path):
+    main_job, test_job = quick_start_commands()
+    setup = "bash scripts/setup.sh && "
+    assert main_job.startswith(setup) and test_job.startswith(setup)
+    # the set-up part is what .ci/run executes; here run the job itself with this environment
+    job = main_job[len(setup):].replace(".venv/bin/", f"{BIN}/")
+    assert test_job[len(setup):] in (ROOT / ".ci" / "run").read_text()
+    subprocess.run(job, shell=True, cwd=tmp_path, check=True, capture_output=True,
+                   env={**os.environ, "PATH": f"{BIN}:{os.environ['PATH']}"})
+    outputs = re.findall(r"--(?:json|plot|record)\s+(\S+)", job)
+    assert outputs
+    for name in outputs:
+        assert (tmp_path / name).stat().st_size > 0

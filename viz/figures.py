@@ -1,0 +1,106 @@
+"""Figures of scene results, drawn without a window (matplotlib's Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _rigid_move(points, node, disp, scale):
+    """Points attached to a particle with node ``node`` moved by its rigid motion (u, v, theta)."""
+    u, v, th = disp * scale
+    d = points - node
+    return points + np.array([u, v]) + th * np.column_stack([-d[:, 1], d[:, 0]])
+
+
+def plot_zero_energy_modes(result, path: Path) -> None:
+    """Fig. 8: the deformation of every zero-eigenvalue mode of the Fig. 7 models. Each facet is
+    drawn twice, moved with each of its two particles: where the halves separate the mode
+    deforms a spring, where they coincide it is a rigid motion."""
+    plt = _pyplot()
+    arrays = result.arrays
+    keys = sorted({k.rsplit("/", 1)[0] for k in arrays})
+    ncols = max(arrays[f"{k}/modes"].shape[1] for k in keys)
+    fig, axes = plt.subplots(len(keys), ncols, figsize=(2.1 * ncols, 2.0 * len(keys)), squeeze=False)
+    for row, key in enumerate(keys):
+        g, name = key.split("/")
+        nodes, elements, facets = arrays[f"{key}/nodes"], arrays[f"{key}/elements"], arrays[f"{key}/facets"]
+        modes = arrays[f"{key}/modes"]
+        size = np.ptp(nodes, axis=0).max() or 1.0
+        for col in range(ncols):
+            ax = axes[row, col]
+            ax.set_aspect("equal")
+            ax.axis("off")
+            if col >= modes.shape[1]:
+                continue
+            mode = modes[:, col] / np.abs(modes[:, col]).max()
+            scale = 0.25 * size
+            for (i, j), f in zip(elements, facets):
+                ax.plot(*nodes[[i, j]].T, color="0.8", lw=0.8)
+                for k in (i, j):
+                    moved = _rigid_move(f, nodes[k], mode[3 * k:3 * k + 3], scale)
+                    ax.plot(*moved.T, color="C0" if k == i else "C3", lw=1.5)
+            moved_nodes = nodes + scale * mode.reshape(-1, 3)[:, :2]
+            ax.plot(*moved_nodes.T, "ko", ms=3)
+            ax.set_title(f"{name}, {g} pt, mode {col + 1}", fontsize=7)
+    fig.suptitle("Zero-energy modes (Table 1, Fig. 8)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_uniaxial(result, path: Path) -> None:
+    """Figs. 10-11: deformed members coloured by the facet normal stress."""
+    from matplotlib.collections import LineCollection
+
+    plt = _pyplot()
+    arrays = result.arrays
+    keys = sorted({k.rsplit("/", 1)[0] for k in arrays})
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.4), squeeze=False)
+    stresses = np.concatenate([arrays[f"{k}/axial_stress"] for k in keys])
+    vmin, vmax = np.percentile(stresses, [1, 99])
+    for ax, key in zip(axes[0], keys):
+        nodes, elements = arrays[f"{key}/nodes"], arrays[f"{key}/elements"]
+        u = arrays[f"{key}/displacement"].reshape(-1, 3)
+        scale = 0.05 * np.ptp(nodes, axis=0).max() / max(np.abs(u[:, :2]).max(), 1e-300)
+        moved = nodes + scale * u[:, :2]
+        lines = LineCollection(moved[elements], array=arrays[f"{key}/axial_stress"], cmap="jet", lw=2)
+        lines.set_clim(vmin, vmax)
+        ax.add_collection(lines)
+        ax.autoscale()
+        ax.set_aspect("equal")
+        ax.set_title(key, fontsize=9)
+        ax.axis("off")
+    fig.colorbar(lines, ax=axes[0].tolist(), label="facet normal stress, MPa", shrink=0.8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_beam_convergence(result, path: Path) -> None:
+    """Fig. 13: R_disp (eq. 20) against the number of DOF, log-log."""
+    plt = _pyplot()
+    rows = result.summary["errors"]
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    for arrangement, marker in (("square", "s"), ("triangular", "^")):
+        pts = [(r["dofs"], r["r_disp_percent"]) for r in rows if r["arrangement"] == arrangement]
+        if pts:
+            dofs, err = np.array(pts).T
+            ax.loglog(dofs, err, marker=marker, label=f"{arrangement} mesh")
+    ax.set_xlabel("number of DOF")
+    ax.set_ylabel("R_disp, %")
+    ax.set_title("Cantilever 1:5, error against Timoshenko theory")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
