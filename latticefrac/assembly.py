@@ -65,7 +65,7 @@ def build_pattern(lattice: Lattice) -> Pattern:
     index_type = np.int32 if 9 * len(keys) < 2**31 - 1 else np.int64
     dof_ptr = np.empty(3 * n + 1, dtype=index_type)
     dof_cols = np.empty(9 * len(keys), dtype=index_type)
-    kernels.expand_block_pattern(node_ptr, node_cols, dof_ptr, dof_cols)
+    kernels.expand_block_pattern.select(len(keys))(node_ptr, node_cols, dof_ptr, dof_cols)
     return Pattern(n, node_ptr, node_cols, dof_ptr, dof_cols, diag_block, offdiag_block,
                    incident_ptr, incident_element.astype(np.int64), incident_side)
 
@@ -74,7 +74,7 @@ def refill(pattern: Pattern, elements: np.ndarray, element_matrices: np.ndarray,
            data: np.ndarray, node_ids: np.ndarray | None = None) -> np.ndarray:
     """Write the CSR values (of the rows of node_ids, all by default) into ``data`` in place."""
     ids = np.arange(pattern.n_nodes, dtype=np.int64) if node_ids is None else node_ids
-    kernels.refill_block_rows(element_matrices, elements, pattern.node_ptr, pattern.diag_block,
+    kernels.refill_block_rows.select(9 * len(ids))(element_matrices, elements, pattern.node_ptr, pattern.diag_block,
                               pattern.incident_ptr, pattern.incident_element,
                               pattern.incident_side, pattern.offdiag_block, ids, data)
     return data
@@ -93,7 +93,7 @@ class Partition:
     def free_matrix(self, full_data: np.ndarray, out: np.ndarray | None = None) -> sp.csr_matrix:
         if out is None:
             out = np.empty(self.gather_index.shape[0])
-        kernels.gather(full_data, self.gather_index, out)
+        kernels.gather.select(len(out))(full_data, self.gather_index, out)
         nf = len(self.free)
         return sp.csr_matrix((out, self.free_cols, self.free_ptr), shape=(nf, nf), copy=False)
 

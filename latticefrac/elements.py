@@ -53,7 +53,7 @@ def build_element_geometry(lattice: Lattice, gauss_points: int = 2) -> ElementGe
         r1=np.empty((m, g)), ecc=np.empty((m, g)), b_matrix=np.empty((m, g, 2, 6)),
         weight_factor=np.empty((m, g)),
     )
-    kernels.gauss_point_geometry(
+    kernels.gauss_point_geometry.select(m)(
         lattice.nodes, lattice.elements, lattice.facets, xi, w, float(lattice.thickness),
         out["length"], out["facet_length"], out["beta"], out["alpha"], out["r1"], out["ecc"],
         out["b_matrix"], out["weight_factor"])
@@ -72,7 +72,7 @@ def element_stiffness(geometry: ElementGeometry, normal_modulus: float, shear_mo
         out = np.zeros((m, 6, 6))
     ids = np.arange(m, dtype=np.int64) if element_ids is None else element_ids
     ratio = NO_SECANT_RATIO if secant_ratio is None else secant_ratio
-    kernels.element_stiffness(geometry.b_matrix, geometry.weight_factor, float(normal_modulus),
+    kernels.element_stiffness.select(len(ids))(geometry.b_matrix, geometry.weight_factor, float(normal_modulus),
                               float(shear_modulus), ratio, ids, out)
     return out
 
@@ -86,7 +86,7 @@ def facet_jumps_and_stresses(geometry: ElementGeometry, lattice: Lattice, displa
     jump = np.empty((m, g, 2))
     stress = np.empty((m, g, 2))
     ratio = NO_SECANT_RATIO if secant_ratio is None else secant_ratio
-    kernels.facet_jumps_and_stresses(geometry.b_matrix, geometry.length, lattice.elements,
+    kernels.facet_jumps_and_stresses.select(m)(geometry.b_matrix, geometry.length, lattice.elements,
                                      np.ascontiguousarray(displacement, dtype=np.float64),
                                      float(normal_modulus), float(shear_modulus), ratio, jump, stress)
     return jump, stress

@@ -13,6 +13,7 @@ A solver is made once per model by a factory, told about new matrix values with 
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import time
 import warnings
@@ -75,13 +76,26 @@ class SolverStats:
         return d
 
 
+# below this many unknowns CHOLMOD factorises with one BLAS thread: BLAS threads that spin
+# between calls competed with the Numba kernels and doubled a small fracture run's time here
+SINGLE_THREAD_BLAS_BELOW = 200_000
+
+
 class CholmodSolver:
     def __init__(self):
         from sksparse import cholmod
 
+        from threadpoolctl import ThreadpoolController
+
         self._cholmod = cholmod
         self._factor = None
+        self._threadpools = ThreadpoolController()  # one library scan; limits are cheap after it
         self.stats = SolverStats("cholmod")
+
+    def _blas_limit(self, n):
+        if n < SINGLE_THREAD_BLAS_BELOW:
+            return self._threadpools.limit(limits=1, user_api="blas")
+        return contextlib.nullcontext()
 
     @property
     def name(self) -> str:
@@ -90,7 +104,7 @@ class CholmodSolver:
     def update(self, matrix: sp.csr_matrix) -> None:
         # the matrix is symmetric: its CSR arrays read as CSC are the same matrix
         csc = sp.csc_matrix((matrix.data, matrix.indices, matrix.indptr), shape=matrix.shape)
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), self._blas_limit(matrix.shape[0]):
             warnings.simplefilter("error", self._cholmod.CholmodWarning)
             try:
                 if self._factor is None:
@@ -108,7 +122,8 @@ class CholmodSolver:
 
     def solve(self, rhs: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         t0 = time.perf_counter()
-        x = self._factor(rhs)
+        with self._blas_limit(len(rhs)):
+            x = self._factor(rhs)
         self.stats.solves += 1
         self.stats.solve_seconds += time.perf_counter() - t0
         return x

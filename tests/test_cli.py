@@ -18,7 +18,8 @@ BIN = Path(sys.executable).parent
 def test_scenes_lists_every_scene_with_one_line(capsys):
     assert main(["scenes"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert [line.split()[0] for line in lines] == ["table1", "uniaxial", "beam"]
+    assert [line.split()[0] for line in lines] == ["table1", "uniaxial", "beam", "tension-fracture",
+                                                   "double-edge-notched", "direct-tension"]
 
 
 def test_run_table1_json_to_stdout(capsys):
@@ -56,9 +57,13 @@ def test_bad_input_is_refused_with_a_named_message(args, message, capsys):
 def test_import_compiles_nothing():
     code = ("import latticefrac, latticefrac.static, latticefrac.generate, latticefrac.scenes.elastic\n"
             "from latticefrac.kernels import element, assembly, sampling\n"
+            "from latticefrac.kernels.options import DualKernel\n"
             "import numba\n"
-            "compiled = [k for m in (element, assembly, sampling) for k, f in vars(m).items()\n"
-            "            if isinstance(f, numba.core.registry.CPUDispatcher) and f.signatures]\n"
+            "kernels = [f for m in (element, assembly, sampling) for f in vars(m).values()\n"
+            "           if isinstance(f, (DualKernel, numba.core.registry.CPUDispatcher))]\n"
+            "assert len(kernels) >= 7, kernels\n"
+            "compiled = [k.__name__ for k in kernels\n"
+            "            for d in ((k.parallel, k.serial) if isinstance(k, DualKernel) else (k,)) if d.signatures]\n"
             "print(compiled)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

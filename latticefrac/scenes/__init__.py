@@ -26,9 +26,10 @@ class Scene:
 
 
 def registry() -> dict[str, Scene]:
-    from latticefrac.scenes import elastic
+    from latticefrac.scenes import elastic, fracture
 
-    scenes = [elastic.TABLE1, elastic.UNIAXIAL, elastic.BEAM]
+    scenes = [elastic.TABLE1, elastic.UNIAXIAL, elastic.BEAM, fracture.TENSION, fracture.DOUBLE_EDGE_NOTCHED,
+              fracture.DIRECT_TENSION]
     return {s.name: s for s in scenes}
 
 

@@ -1,0 +1,480 @@
+"""Core speed benchmark: lattice generation, pattern, kernels, assembly, linear solvers.
+
+    .venv/bin/python benchmarks/bench_core.py [--sizes 10000,100000,1000000] [--threads 1,2]
+        [--repeat 3] [--out benchmarks/results/core.json] [--no-readme]
+
+Random Voronoi lattices (square, min_distance 1, seed 1, boundary nodes), 2 Gauss points, bottom
+fixed in u and v, top displaced in v. Each size runs in its own subprocess (so ru_maxrss is per
+size); inside it every measurement is repeated --repeat times on each thread count (Numba threads
+via numba.set_num_threads; BLAS threads for CHOLMOD, one BLAS thread for the serial spsolve and
+AMG-CG). JIT warm-up (compile with an empty Numba cache, then cache load) is measured apart in two
+fresh processes. Results go to JSON and to a table section of benchmarks/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import importlib.metadata
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+E_N, E_S, GAUSS = 25e3, 20e3, 2
+SPSOLVE_MAX = 200_000  # particles; SuperLU takes ~16 s at 100k and grows much faster above
+MARK_START, MARK_END = "<!-- bench_core:start -->", "<!-- bench_core:end -->"
+
+
+# ---------------------------------------------------------------- timing and threads helpers
+
+def timed(fn, repeat):
+    """(summary of the wall times of `repeat` calls, result of the last call)."""
+    times, out = [], None
+    for _ in range(repeat):
+        out = None  # drop the previous result first: one copy in memory at a time
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return summary(times), out
+
+
+def summary(times):
+    return {"min": min(times), "median": statistics.median(times), "runs": times}
+
+
+def maxrss_gb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # kB on Linux
+
+
+@contextlib.contextmanager
+def numba_threads(n):
+    import numba
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(n)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
+
+
+def _openblas():
+    """(get, set) thread-count functions of every OpenBLAS loaded (numpy's, scipy's, the
+    system one CHOLMOD links)."""
+    paths = sorted({ln.split()[-1] for ln in open("/proc/self/maps") if "openblas" in ln and ".so" in ln})
+    pairs = []
+    for path in paths:
+        lib = ctypes.CDLL(path)
+        for suffix in ("", "64_"):
+            for prefix in ("openblas", "scipy_openblas"):
+                get, put = f"{prefix}_get_num_threads{suffix}", f"{prefix}_set_num_threads{suffix}"
+                if hasattr(lib, get) and hasattr(lib, put):
+                    pairs.append((getattr(lib, get), getattr(lib, put)))
+    return pairs
+
+
+@contextlib.contextmanager
+def blas_threads(n):
+    pairs = _openblas()
+    previous = [get() for get, _ in pairs]
+    for _, put in pairs:
+        put(n)
+    try:
+        yield
+    finally:
+        for (_, put), p in zip(pairs, previous):
+            put(p)
+
+
+# ---------------------------------------------------------------- the problem
+
+def make_lattice(particles, seed=1):
+    """A square Voronoi lattice of about `particles` nodes (n ~ 0.615 W^2 + 2.3 W at r = 1)."""
+    from latticefrac import generate
+
+    a, c = 0.615, 2.3
+    side = (-c + np.sqrt(c * c + 4 * a * particles)) / (2 * a)
+    return generate.voronoi_lattice(generate.rectangle(side, side), min_distance=1.0, seed=seed)
+
+
+def prescribed_dofs(lat):
+    b, t = lat.node_set("bottom"), lat.node_set("top")
+    return np.unique(np.concatenate([3 * b, 3 * b + 1, 3 * t + 1]))
+
+
+def first_calls():
+    """Seconds of the first call of each kernel on a tiny lattice (compile or cache load)."""
+    t0 = time.perf_counter()
+    from latticefrac import assembly, elements
+    out = {"import": time.perf_counter() - t0}
+    steps = [
+        ("voronoi_lattice", lambda s: make_lattice(50)),
+        ("build_pattern", lambda s: assembly.build_pattern(s["voronoi_lattice"])),
+        ("partition", lambda s: assembly.partition(s["build_pattern"], prescribed_dofs(s["voronoi_lattice"]))),
+        ("build_element_geometry", lambda s: elements.build_element_geometry(s["voronoi_lattice"], GAUSS)),
+        ("element_stiffness", lambda s: elements.element_stiffness(s["build_element_geometry"], E_N, E_S)),
+        ("refill", lambda s: assembly.refill(s["build_pattern"], s["voronoi_lattice"].elements,
+                                             s["element_stiffness"], np.zeros(s["build_pattern"].nnz))),
+        ("free_matrix", lambda s: s["partition"].free_matrix(s["refill"])),
+    ]
+    state = {}
+    for name, step in steps:
+        t0 = time.perf_counter()
+        state[name] = step(state)
+        out[name] = time.perf_counter() - t0
+    return out
+
+
+# ---------------------------------------------------------------- subsystems
+
+def bench_pattern(lat, prescribed, repeat):
+    from latticefrac import assembly
+
+    t_pat, pat = timed(lambda: assembly.build_pattern(lat), repeat)
+    t_part, part = timed(lambda: assembly.partition(pat, prescribed), repeat)
+    return {"build_pattern": t_pat, "partition": t_part}, pat, part
+
+
+def bench_kernels(lat, repeat):
+    from latticefrac import elements
+
+    t_geo, geo = timed(lambda: elements.build_element_geometry(lat, GAUSS), repeat)
+    ke = np.zeros((lat.n_elements, 6, 6))
+    t_ke, _ = timed(lambda: elements.element_stiffness(geo, E_N, E_S, out=ke), repeat)
+    return {"element_geometry": t_geo, "element_stiffness": t_ke}, geo, ke
+
+
+def bench_refill(lat, pat, part, ke, repeat):
+    from latticefrac import assembly
+
+    data, values = np.zeros(pat.nnz), np.empty(len(part.gather_index))
+
+    def refill():
+        assembly.refill(pat, lat.elements, ke, data)
+        return part.free_matrix(data, out=values)
+
+    t, kff = timed(refill, repeat)
+    return {"refill_gather": t}, kff, data
+
+
+def numpy_free_matrix(lat, geo, free, repeat):
+    """The plain route: element matrices by einsum, COO of the free-free entries, tocsr().
+    The index arrays (the pattern) are built once outside the timing."""
+    import scipy.sparse as sp
+
+    el = lat.elements.astype(np.int64)
+    dofs = (3 * el[:, [0, 0, 0, 1, 1, 1]] + np.array([0, 1, 2, 0, 1, 2]))  # (m, 6)
+    local = np.full(lat.n_dofs, -1, dtype=np.int64)
+    local[free] = np.arange(len(free))
+    rows = np.repeat(local[dofs], 6, axis=1).ravel()
+    cols = np.tile(local[dofs], (1, 6)).ravel()
+    keep = (rows >= 0) & (cols >= 0)
+    rows, cols = rows[keep], cols[keep]
+    moduli = np.array([E_N, E_S])
+
+    def stiffness():
+        scaled = geo.b_matrix * (geo.weight_factor[:, :, None] * moduli)[..., None]
+        return np.einsum("mgpa,mgpb->mab", scaled, geo.b_matrix)
+
+    def coo(ke):
+        return sp.coo_matrix((ke.reshape(-1)[keep], (rows, cols)), shape=(len(free),) * 2).tocsr()
+
+    t_ke, ke = timed(stiffness, repeat)
+    t_csr, kff = timed(lambda: coo(ke), repeat)
+    total = [a + b for a, b in zip(t_ke["runs"], t_csr["runs"])]
+    return {"numpy_einsum": t_ke, "coo_tocsr": t_csr, "numpy_total": summary(total)}, kff
+
+
+def residual(kff, x, rhs):
+    return float(np.linalg.norm(kff @ x - rhs) / np.linalg.norm(rhs))
+
+
+def bench_cholmod(kff, rhs, repeat):
+    from latticefrac.solvers import CholmodSolver
+
+    runs = {k: [] for k in ("analyse", "factor", "refactor", "solve")}
+    for _ in range(repeat):
+        s = CholmodSolver()
+        s.update(kff)
+        runs["analyse"].append(s.stats.analyse_seconds)
+        runs["factor"].append(s.stats.factor_seconds)
+        s.update(kff)
+        runs["refactor"].append(s.stats.factor_seconds - runs["factor"][-1])
+        x = s.solve(rhs)
+        runs["solve"].append(s.stats.solve_seconds)
+        del s
+    return {k: summary(v) for k, v in runs.items()} | {"residual": residual(kff, x, rhs)}
+
+
+def bench_spsolve(kff, rhs, repeat):
+    import scipy.sparse.linalg as spla
+
+    t, x = timed(lambda: spla.spsolve(kff, rhs), repeat)
+    return {"solve": t, "residual": residual(kff, x, rhs)}
+
+
+def bench_amg(kff, rhs, near_nullspace, repeat):
+    from latticefrac.solvers import AMGSolver
+
+    runs, iterations = {"setup": [], "solve": []}, []
+    for _ in range(repeat):
+        s = AMGSolver(near_nullspace)
+        s.update(kff)
+        x = s.solve(rhs)
+        runs["setup"].append(s.stats.factor_seconds)
+        runs["solve"].append(s.stats.solve_seconds)
+        iterations.append(s.stats.iterations)
+    return {k: summary(v) for k, v in runs.items()} | {
+        "iterations": iterations, "tolerance": s.tolerance, "residual": residual(kff, x, rhs)}
+
+
+# ---------------------------------------------------------------- one size (in a subprocess)
+
+def run_size(particles, threads, repeat):
+    import scipy.sparse.linalg  # noqa: F401  (load every BLAS before blas_threads looks)
+    import sksparse.cholmod  # noqa: F401
+
+    from latticefrac.dofs import rigid_body_modes
+
+    wall0 = time.perf_counter()
+    res = {"load_before": os.getloadavg()[0], "first_call": first_calls(), "rss_gb": {}, "threads": {}}
+    t0 = time.perf_counter()
+    lat = make_lattice(particles)
+    res["generate_seconds"] = time.perf_counter() - t0
+    prescribed = prescribed_dofs(lat)
+    res["rss_gb"]["lattice"] = maxrss_gb()
+    log(f"{particles}: {lat.n_nodes} particles, {lat.n_elements} elements, "
+        f"generated in {res['generate_seconds']:.1f} s")
+    for t in threads:
+        with numba_threads(t), blas_threads(1):
+            r, pat, part = bench_pattern(lat, prescribed, repeat)
+            r_k, geo, ke = bench_kernels(lat, repeat)
+            r_a, kff, data = bench_refill(lat, pat, part, ke, repeat)
+        res["threads"][t] = r | r_k | r_a
+        res["threads"][t]["numba_total"] = summary(
+            [a + b for a, b in zip(r_k["element_stiffness"]["runs"], r_a["refill_gather"]["runs"])])
+        log(f"{particles}: kernels and assembly on {t} thread(s) done")
+    res["rss_gb"]["assembly"] = maxrss_gb()
+    free = part.free
+    res.update(particles=lat.n_nodes, elements=lat.n_elements, free_dofs=len(free), nnz_ff=kff.nnz)
+
+    with blas_threads(1):
+        res["numpy"], kff_np = numpy_free_matrix(lat, geo, free, repeat)
+    res["numpy"]["max_rel_difference"] = float(abs(kff_np - kff).max() / abs(kff).max())
+    del kff_np
+    res["rss_gb"]["numpy_assembly"] = maxrss_gb()
+
+    u = np.zeros(lat.n_dofs)
+    u[3 * lat.node_set("top") + 1] = 0.01
+    rhs = -(pat.matrix(data) @ u)[free]
+    del pat, geo, ke, data
+    for t in threads:
+        with numba_threads(t), blas_threads(t):
+            res["threads"][t]["cholmod"] = bench_cholmod(kff, rhs, repeat)
+        log(f"{particles}: CHOLMOD on {t} thread(s) done")
+    res["rss_gb"]["cholmod"] = maxrss_gb()
+    with numba_threads(1), blas_threads(1):
+        if lat.n_nodes <= SPSOLVE_MAX:
+            res["spsolve"] = bench_spsolve(kff, rhs, repeat)
+            res["rss_gb"]["spsolve"] = maxrss_gb()
+            log(f"{particles}: spsolve done")
+        res["amg"] = bench_amg(kff, rhs, rigid_body_modes(lat.nodes)[free], repeat)
+    res["rss_gb"]["amg"] = maxrss_gb()
+    res["rss_gb"]["peak"] = maxrss_gb()
+    res["wall_seconds"] = time.perf_counter() - wall0
+    res["load_after"] = os.getloadavg()[0]
+    return res
+
+
+def log(msg):
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+# ---------------------------------------------------------------- machine, driver, report
+
+def machine():
+    import numba
+
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
+    versions = {p: importlib.metadata.version(p) for p in
+                ("numpy", "scipy", "numba", "llvmlite", "pyamg", "scikit-sparse")}
+    try:
+        commit = subprocess.run(["git", "-C", str(HERE), "describe", "--always", "--dirty"],
+                                capture_output=True, text=True).stdout.strip()
+    except OSError:
+        commit = "?"
+    return {"nproc": os.cpu_count(), "cpu": cpu, "memory_gb": os.sysconf("SC_PHYS_PAGES") *
+            os.sysconf("SC_PAGE_SIZE") / 2**30, "python": platform.python_version(),
+            "numba_threading_layer": _threading_layer(), "numba_default_threads": numba.config.NUMBA_NUM_THREADS,
+            "versions": versions, "commit": commit, "date": time.strftime("%Y-%m-%d %H:%M")}
+
+
+def _threading_layer():
+    import numba
+
+    from latticefrac.kernels.assembly import gather
+
+    gather(np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1))
+    return numba.threading_layer()
+
+
+def child(args, extra_env=None):
+    """Run this script on one job in a fresh process; its JSON result (or the failure)."""
+    cmd = [sys.executable, __file__, *args]
+    env = os.environ | (extra_env or {})
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, env=env)
+    if proc.returncode != 0:
+        return {"error": f"exit code {proc.returncode}", "wall_seconds": time.perf_counter() - t0}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def fmt(s, digits=3):
+    """'min / median' of a summary, in seconds or milliseconds."""
+    if s is None:
+        return "-"
+    lo, med = s["min"], s["median"]
+    if med < 0.1:
+        return f"{lo * 1e3:.3g} / {med * 1e3:.3g} ms"
+    return f"{lo:.{digits}g} / {med:.{digits}g} s"
+
+
+def ratio(a, b):
+    """Ratio of the medians of two summaries, as '12x'."""
+    x = a["median"] / b["median"]
+    return f"{x:.0f}x" if x >= 10 else f"{x:.2g}x"
+
+
+def tables(result, command):
+    m, rows = result["machine"], result["sizes"]
+    out = [f"Machine: {m['nproc']} x {m['cpu']}, {m['memory_gb']:.0f} GiB; Python {m['python']}, "
+           + ", ".join(f"{k} {v}" for k, v in m["versions"].items())
+           + f"; Numba threading layer {m['numba_threading_layer']}; latticefrac {m['commit']}; "
+           f"{m['date']}; load average {result['load_before']} before, {result['load_after']} after. "
+           f"Times are min / median of {result['repeat']} runs.", ""]
+    regen = f"Regenerate: `{command}`"
+
+    out += ["### Sizes, generation and memory", "", regen, "",
+            "| target | particles | elements | free DOF | nnz (free) | generate | peak RSS | wall (all runs) |",
+            "|---|---|---|---|---|---|---|---|"]
+    for target, r in rows.items():
+        if "error" in r:
+            out.append(f"| {target} | {r['error']} after {r['wall_seconds']:.0f} s | | | | | | |")
+            continue
+        out.append(f"| {target} | {r['particles']} | {r['elements']} | {r['free_dofs']} | {r['nnz_ff']} | "
+                   f"{r['generate_seconds']:.2f} s | {r['rss_gb']['peak']:.2f} GB | {r['wall_seconds']:.0f} s |")
+
+    out += ["", "### Pattern, kernels and assembly", "", regen, "",
+            "Refill = `assembly.refill` + `Partition.free_matrix`; NumPy = einsum element matrices + "
+            "`coo_matrix(...).tocsr()` of the free-free block (index arrays prebuilt, one thread). "
+            "Ratios use the medians.", "",
+            "| particles | threads | build_pattern + partition | element geometry | element stiffness | refill | "
+            "NumPy einsum + COO->CSR | COO->CSR / refill | NumPy / (stiffness + refill) |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for r in (r for r in rows.values() if "error" not in r):
+        np_ = r["numpy"]
+        for t, k in r["threads"].items():
+            pat = summary([a + b for a, b in zip(k["build_pattern"]["runs"], k["partition"]["runs"])])
+            out.append(
+                f"| {r['particles']} | {t} | {fmt(pat)} | {fmt(k['element_geometry'])} | "
+                f"{fmt(k['element_stiffness'])} | {fmt(k['refill_gather'])} | "
+                f"{fmt(np_['numpy_einsum'])} + {fmt(np_['coo_tocsr'])} | "
+                f"{ratio(np_['coo_tocsr'], k['refill_gather'])} | {ratio(np_['numpy_total'], k['numba_total'])} |")
+
+    out += ["", "### Linear solvers (free-free matrix)", "", regen, "",
+            "CHOLMOD: first `update` = analyse + factor, second = refactor. spsolve (SuperLU, COLAMD) "
+            "and AMG-CG (PyAMG SA, rigid-body near-nullspace, CG to the solver's default relative "
+            "residual) are serial: measured once, on one BLAS thread. spsolve only up to "
+            f"{SPSOLVE_MAX // 1000}k particles.", "",
+            "| particles | threads | CHOLMOD analyse | factor | refactor | solve | spsolve | spsolve / CHOLMOD "
+            "(analyse+factor+solve) | AMG setup | AMG solve (iterations) |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in (r for r in rows.values() if "error" not in r):
+        sps, amg = r.get("spsolve"), r["amg"]
+        for t, k in r["threads"].items():
+            c = k["cholmod"]
+            first = c["analyse"]["median"] + c["factor"]["median"] + c["solve"]["median"]
+            serial = t == next(iter(r["threads"]))
+            out.append(
+                f"| {r['particles']} | {t} | {fmt(c['analyse'])} | {fmt(c['factor'])} | {fmt(c['refactor'])} | "
+                f"{fmt(c['solve'])} | {fmt(sps['solve']) if sps and serial else '-'} | "
+                f"{ratio(sps['solve'], {'median': first}) if sps else '-'} | "
+                f"{fmt(amg['setup']) if serial else '-'} | "
+                + (f"{fmt(amg['solve'])} ({'/'.join(map(str, sorted(set(amg['iterations']))))})" if serial else "-")
+                + " |")
+
+    w = result["warmup"]
+    names = [k for k in w["compile"] if "error" not in w["compile"]]
+    out += ["", "### JIT warm-up (first call on a 50-particle lattice, fresh process)", "", regen, "",
+            "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for label, key in (("empty Numba cache (compile)", "compile"), ("cache load", "cache_load")):
+        out.append(f"| {label} | " + " | ".join(f"{w[key].get(n, float('nan')):.2f} s" for n in names) + " |")
+    return "\n".join(out)
+
+
+def write_readme(section):
+    path = HERE / "README.md"
+    text = path.read_text() if path.exists() else ""
+    block = f"{MARK_START}\n{section}\n{MARK_END}"
+    if MARK_START in text and MARK_END in text:
+        head, rest = text.split(MARK_START, 1)
+        text = head + block + rest.split(MARK_END, 1)[1]
+    else:
+        text = text.rstrip() + ("\n\n" if text else "") + "## Core (`bench_core.py`)\n\n" + block + "\n"
+    path.write_text(text)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--sizes", default="10000,100000,1000000")
+    p.add_argument("--threads", default="1,2")
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--out", default=str(HERE / "results" / "core.json"))
+    p.add_argument("--no-readme", action="store_true", help="do not refresh benchmarks/README.md")
+    p.add_argument("--child-size", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--child-warmup", action="store_true", help=argparse.SUPPRESS)
+    a = p.parse_args()
+    threads = [int(t) for t in a.threads.split(",")]
+    if a.child_warmup:
+        print(json.dumps(first_calls()))
+        return
+    if a.child_size:
+        print(json.dumps(run_size(a.child_size, threads, a.repeat)))
+        return
+
+    info = machine()
+    print(json.dumps(info, indent=1))
+    result = {"machine": info, "repeat": a.repeat, "load_before": [round(x, 2) for x in os.getloadavg()]}
+    with tempfile.TemporaryDirectory() as cache:  # compile, then load from the cache just written
+        result["warmup"] = {"compile": child(["--child-warmup"], {"NUMBA_CACHE_DIR": cache}),
+                            "cache_load": child(["--child-warmup"], {"NUMBA_CACHE_DIR": cache})}
+    result["sizes"] = {}
+    for n in (int(s) for s in a.sizes.split(",")):
+        log(f"size {n}")
+        result["sizes"][n] = child(["--child-size", str(n), "--threads", a.threads, "--repeat", str(a.repeat)])
+    result["load_after"] = [round(x, 2) for x in os.getloadavg()]
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1))
+    command = ".venv/bin/python benchmarks/bench_core.py " + " ".join(
+        f"--{k} {v}" for k, v in (("sizes", a.sizes), ("threads", a.threads), ("repeat", a.repeat)))
+    section = tables(result, command)
+    print(section)
+    if not a.no_readme:
+        write_readme(section)
+    log(f"wrote {out}" + ("" if a.no_readme else f" and {HERE / 'README.md'}"))
+
+
+if __name__ == "__main__":
+    main()

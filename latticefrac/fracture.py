@@ -1,0 +1,379 @@
+"""Fracture under displacement control: the secant iteration of eq. (23), as a generator.
+
+``run(problem)`` builds the model once and yields a ``StepResult`` per load step. It writes no
+files and imports no plotting or recording library: observers (recorders, progress bars, the
+summary) consume what it yields.
+
+State per Gauss point: kappa, the largest normal opening reached (mm). The committed kappa
+changes only when a step converges; the iterations of a step work on a trial copy. The secant
+ratio r(kappa) = sigma(kappa) / (E_n kappa / L) for kappa beyond the onset opening
+w0 = f_n L / E_n (1 before), floored at ``SecantOptions.residual_ratio``, multiplies E_n and E_s
+alike (Section 4.1); unloading follows the secant to the origin.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+
+from latticefrac import elements, static
+from latticefrac.checks import _show, components
+from latticefrac.constraints import Supports, check_rigid_body_suppressed, validate_supports
+from latticefrac.dofs import rigid_body_modes
+from latticefrac.errors import InputError, LatticeFracError, SolverError
+from latticefrac.lattice import Lattice
+from latticefrac.problem import ElasticMaterial, Problem
+from latticefrac.softening import SofteningLaw
+from latticefrac.solvers import make_solver
+
+
+@dataclass(frozen=True)
+class SecantOptions:
+    """Tolerances and limits of the secant iteration.
+
+    ratio_tolerance: largest change of any Gauss point's secant ratio between two iterations;
+    displacement_tolerance: relative change of the displacement vector (2-norm);
+    max_iterations per (sub)step; max_cuts: how many times a non-converged step is halved;
+    residual_ratio: floor of the secant ratio of fully opened facets (keeps the system
+    solvable; the force it carries is reported); stop_fraction: the run ends once the load has
+    fallen below this fraction of the peak after the peak (0 disables); monotone: within a step
+    the trial opening never decreases between iterations (damage grows monotonically, which
+    makes the iteration converge where snap-back makes it oscillate).
+    """
+
+    ratio_tolerance: float = 1e-3
+    displacement_tolerance: float = 1e-4
+    max_iterations: int = 100
+    max_cuts: int = 5
+    residual_ratio: float = 1e-6
+    stop_fraction: float = 0.0
+    monotone: bool = False
+
+    def __post_init__(self):
+        for name in ("ratio_tolerance", "displacement_tolerance", "residual_ratio"):
+            v = getattr(self, name)
+            if not (0 < v < 1):
+                raise InputError(f"{name} must lie in (0, 1), got {v!r}")
+        for name in ("max_iterations",):
+            if getattr(self, name) < 1:
+                raise InputError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.max_cuts < 0:
+            raise InputError(f"max_cuts must be >= 0, got {self.max_cuts!r}")
+        if not (0 <= self.stop_fraction < 1):
+            raise InputError(f"stop_fraction must lie in [0, 1), got {self.stop_fraction!r}")
+
+
+def uniform_targets(final: float, steps: int) -> np.ndarray:
+    """Imposed displacements final / steps, 2 final / steps, ..., final (mm)."""
+    if steps < 1:
+        raise InputError(f"steps must be >= 1, got {steps!r}")
+    if not np.isfinite(final) or final == 0:
+        raise InputError(f"final imposed displacement must be a nonzero number of mm, got {final!r}")
+    return final * np.arange(1, steps + 1) / steps
+
+
+@dataclass(frozen=True, eq=False)
+class FractureProblem:
+    """A displacement-controlled fracture run.
+
+    fixed: supports held at zero for the whole run; loaded_dofs (k,) moved together by the
+    imposed displacement lambda times ``load_pattern`` (ones by default); targets: the imposed
+    displacements of the steps (mm), any sequence (unloading allowed); strength_factor (m,)
+    scales f_n per element (a weakened layer, heterogeneity), None for uniform strength.
+    The load is the work-conjugate of lambda: sum of reactions on loaded_dofs x load_pattern (N).
+    """
+
+    lattice: Lattice
+    material: ElasticMaterial
+    law: SofteningLaw
+    fixed: Supports
+    loaded_dofs: np.ndarray
+    targets: np.ndarray
+    gauss_points: int = 2
+    load_pattern: np.ndarray | None = None
+    strength_factor: np.ndarray | None = None
+    options: SecantOptions = field(default_factory=SecantOptions)
+
+    def __post_init__(self):
+        lat = self.lattice
+        validate_supports(self.fixed, lat.n_dofs)
+        if np.any(self.fixed.values != 0):
+            raise InputError("fixed supports must hold zero displacement in a fracture run "
+                             "(the imposed displacement acts on loaded_dofs)")
+        loaded = np.asarray(self.loaded_dofs)
+        if loaded.ndim != 1 or len(loaded) == 0:
+            raise InputError("loaded_dofs must be a non-empty 1-D array of dof ids")
+        if np.isin(loaded, self.fixed.dofs).any():
+            raise InputError(f"loaded_dofs overlap the fixed supports: {_show(loaded[np.isin(loaded, self.fixed.dofs)])}")
+        targets = np.asarray(self.targets, dtype=float)
+        if targets.ndim != 1 or len(targets) == 0 or not np.isfinite(targets).all():
+            raise InputError("targets must be a non-empty list of finite imposed displacements (mm)")
+        if self.load_pattern is not None and np.shape(self.load_pattern) != loaded.shape:
+            raise InputError("load_pattern must have one value per loaded dof")
+        if self.strength_factor is not None:
+            sf = np.asarray(self.strength_factor)
+            if sf.shape != (lat.n_elements,) or not (sf > 0).all():
+                raise InputError(f"strength_factor must be ({lat.n_elements},) positive values")
+        if self.gauss_points not in (1, 2, 3):
+            raise InputError(f"gauss_points must be 1, 2 or 3, got {self.gauss_points!r}")
+
+    @property
+    def pattern(self) -> np.ndarray:
+        return np.ones(len(self.loaded_dofs)) if self.load_pattern is None else np.asarray(self.load_pattern, float)
+
+
+@dataclass(frozen=True, eq=False)
+class StepResult:
+    """One converged load step (or the failed last one, converged False).
+
+    imposed_displacement lambda (mm), load (N); iterations and factorisations of the step
+    (over all its substeps); substeps (1 unless the step was cut); displacement (3n,) mm/rad;
+    jump, stress (m, g, 2) normal/tangential (mm, MPa); damage (m, g) = 1 - secant ratio;
+    kappa (m, g) largest opening (mm); cracked_gauss_points: kappa beyond onset;
+    detached_particles: particles held only by floor-stiffness springs; floor_force (N): the
+    largest force that floor springs carry across the cracked facets; energies in N mm.
+    """
+
+    step: int
+    imposed_displacement: float
+    load: float
+    converged: bool
+    iterations: int
+    factorisations: int
+    substeps: int
+    displacement: np.ndarray
+    jump: np.ndarray
+    stress: np.ndarray
+    damage: np.ndarray
+    kappa: np.ndarray
+    cracked_gauss_points: int
+    detached_particles: int
+    floor_force: float
+    external_work: float
+    stored_energy: float
+    dissipated_energy: float
+    seconds: float
+    message: str = ""
+
+    @property
+    def energy_balance_error(self) -> float:
+        """(external work - stored - dissipated) / external work."""
+        if self.external_work == 0:
+            return 0.0
+        return (self.external_work - self.stored_energy - self.dissipated_energy) / self.external_work
+
+
+def local_strength(problem: FractureProblem, shape) -> np.ndarray:
+    """f_n per element and Gauss point (m, g), MPa."""
+    factor = 1.0 if problem.strength_factor is None else np.asarray(problem.strength_factor, float)[:, None]
+    return np.broadcast_to(problem.law.tensile_strength * factor, shape).copy()
+
+
+def onset_openings(problem: FractureProblem, geometry: elements.ElementGeometry) -> np.ndarray:
+    """w0 = f_n L / E_n per element and Gauss point (m, g), mm."""
+    strength = local_strength(problem, geometry.r1.shape)
+    return strength * geometry.length[:, None] / problem.material.normal_modulus
+
+
+def admissible_element_length(law: SofteningLaw, material: ElasticMaterial, strength: float | None = None) -> float:
+    """Largest member length L for which the elastic energy a facet stores at onset,
+    f_n^2 L / (2 E_n) per area, does not exceed what its softening branch dissipates."""
+    f = law.tensile_strength if strength is None else strength
+    lo, hi = 0.0, 1.0
+    def excess(length):
+        w0 = f * length / material.normal_modulus
+        return 0.5 * f * w0 - float(law.work_to(np.inf, w0))
+    while excess(hi) < 0:
+        hi *= 2.0
+        if hi > 1e12:
+            return np.inf
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if excess(mid) < 0 else (lo, mid)
+    return lo
+
+
+def check_element_size(problem: FractureProblem, geometry: elements.ElementGeometry) -> str | None:
+    """A warning naming the elements longer than the admissible length, or None."""
+    limit = admissible_element_length(problem.law, problem.material)
+    factor = 1.0 if problem.strength_factor is None else np.asarray(problem.strength_factor)
+    # a weaker element stores less at onset: compare L f^2 against limit f_n^2
+    too_long = np.flatnonzero(geometry.length * factor ** 2 > limit)
+    if len(too_long) == 0:
+        return None
+    return (f"{len(too_long)} elements are longer than the admissible length {limit:.4g} mm "
+            f"(elastic energy at onset exceeds the softening energy: snap-back within the element): "
+            f"elements {_show(too_long)}")
+
+
+class _Stepper:
+    """The mutable state of one run, kept out of the public data."""
+
+    def __init__(self, problem: FractureProblem, solver, solver_options):
+        self.problem = problem
+        lat = problem.lattice
+        loaded = np.asarray(problem.loaded_dofs, dtype=np.int64)
+        supports = problem.fixed.merged(Supports(loaded, problem.pattern.copy()))
+        check_rigid_body_suppressed(lat.nodes, lat.elements, supports.dofs)
+        self.elastic = Problem(lat, problem.material, problem.gauss_points, supports, loaded=loaded)
+        self.model = static.build_model(self.elastic)
+        self.geometry = self.model.geometry
+        self.size_warning = check_element_size(problem, self.geometry)
+        self.w0 = onset_openings(problem, self.geometry)
+        self.strength = local_strength(problem, self.w0.shape)
+        self.area = self.geometry.weight_factor * self.geometry.length[:, None]  # t h w_i / 2, mm^2
+        shape = self.w0.shape
+        self.kappa = np.zeros(shape)
+        self.ratio = np.ones(shape)
+        self.assembled_ratio = np.full(shape, np.nan)
+        self.u = np.zeros(lat.n_dofs)
+        self.lam = 0.0
+        self.load = 0.0
+        self.external_work = 0.0
+        self.shear_dissipation = 0.0
+        self.shear_jump_sq = np.zeros(shape)
+        self.free = self.model.split.free
+        self.prescribed = supports.dofs
+        self.pattern_values = np.zeros(lat.n_dofs)
+        self.pattern_values[loaded] = problem.pattern
+        self.loaded = loaded
+        self.linear = make_solver(solver, len(self.free), rigid_body_modes(lat.nodes)[self.free], **solver_options)
+        self.floor = problem.options.residual_ratio
+        self.iterations = 0
+
+    def secant_ratio(self, kappa):
+        law, mat = self.problem.law, self.problem.material
+        cracked = kappa > self.w0
+        k = np.where(cracked, kappa, self.w0)
+        elastic_traction = mat.normal_modulus * k / self.geometry.length[:, None]
+        ratio = np.where(cracked, law.envelope(k, self.w0, self.strength) / elastic_traction, 1.0)
+        return np.maximum(ratio, self.floor)
+
+    def _solve(self, ratio, lam):
+        changed = np.flatnonzero(np.any(ratio != self.assembled_ratio, axis=1))
+        if len(changed) == self.problem.lattice.n_elements:
+            full, kff = self.model.assemble(ratio)
+        else:
+            nodes = np.unique(self.problem.lattice.elements[changed])
+            full, kff = self.model.assemble(ratio, element_ids=changed, node_ids=nodes)
+        self.assembled_ratio[changed] = ratio[changed]
+        prescribed = lam * self.pattern_values  # fixed dofs are zero
+        rhs = -(full @ prescribed)[self.free]
+        u = prescribed.copy()
+        self.linear.update(kff)
+        u[self.free] = self.linear.solve(rhs, x0=self.u[self.free])
+        if not np.isfinite(u).all():
+            raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
+        return u, full
+
+    def iterate(self, lam):
+        """Secant iterations at imposed displacement lam. Returns (converged, u, kappa, ratio,
+        full matrix, iterations)."""
+        opts = self.problem.options
+        mat = self.problem.material
+        ratio = self.ratio.copy()
+        kappa_trial = self.kappa.copy()
+        u_prev = self.u
+        for k in range(1, opts.max_iterations + 1):
+            u, full = self._solve(ratio, lam)
+            jump, _ = elements.facet_jumps_and_stresses(self.geometry, self.problem.lattice, u,
+                                                        mat.normal_modulus, mat.shear_modulus)
+            base = kappa_trial if opts.monotone else self.kappa
+            kappa_new = np.maximum(base, jump[:, :, 0])
+            ratio_new = self.secant_ratio(kappa_new)
+            d_ratio = float(np.abs(ratio_new - ratio).max())
+            d_u = float(np.linalg.norm(u - u_prev) / max(np.linalg.norm(u), 1e-300))
+            u_prev = u
+            if d_ratio <= opts.ratio_tolerance and (d_u <= opts.displacement_tolerance or d_ratio == 0.0):
+                return True, u, kappa_new, ratio, full, jump, k
+            ratio, kappa_trial = ratio_new, kappa_new
+        return False, u, kappa_new, ratio, full, jump, opts.max_iterations
+
+    def commit(self, lam, u, kappa, ratio, full, jump):
+        mat = self.problem.material
+        reactions = full @ u
+        load = float(reactions[self.loaded] @ self.problem.pattern)
+        self.external_work += 0.5 * (load + self.load) * (lam - self.lam)
+        shear_sq = jump[:, :, 1] ** 2
+        drop = self.ratio - ratio
+        self.shear_dissipation += float(np.sum(0.5 * mat.shear_modulus * self.geometry.weight_factor * drop
+                                               * 0.5 * (shear_sq + self.shear_jump_sq)))
+        self.shear_jump_sq = shear_sq
+        self.u, self.kappa, self.ratio, self.lam, self.load = u, kappa, ratio, lam, load
+        return reactions
+
+
+def run(problem: FractureProblem, solver="auto", **solver_options) -> Iterator[StepResult]:
+    """Yield a StepResult per target of ``problem.targets``; a step that does not converge is
+    halved up to ``options.max_cuts`` times; if it still fails, a last StepResult with
+    converged False and the reason is yielded and the run ends. The run also ends when the load
+    has fallen below ``options.stop_fraction`` of the peak."""
+    state = _Stepper(problem, solver, solver_options)
+    opts = problem.options
+    peak = 0.0
+    for step, target in enumerate(np.asarray(problem.targets, dtype=float)):
+        t0 = time.perf_counter()
+        factor_before = state.linear.stats.factorisations
+        start = state.lam
+        level, substeps, iterations = 0, 0, 0
+        message = ""
+        converged = True
+        while state.lam != target:
+            increment = (target - start) / 2 ** level
+            nxt = state.lam + increment
+            if (increment > 0 and nxt > target) or (increment < 0 and nxt < target) or abs(target - nxt) < 1e-12 * abs(increment):
+                nxt = target
+            try:
+                ok, u, kappa, ratio, full, jump, its = state.iterate(nxt)
+            except LatticeFracError as exc:
+                ok, its, message = False, 0, f"{type(exc).__name__}: {exc}"
+                converged = False
+                break
+            iterations += its
+            if ok:
+                state.commit(nxt, u, kappa, ratio, full, jump)
+                substeps += 1
+            elif level < opts.max_cuts:
+                level += 1
+            else:
+                converged = False
+                message = (f"step {step} (imposed displacement {target:.6g} mm) did not converge in "
+                           f"{opts.max_iterations} secant iterations even after {opts.max_cuts} halvings "
+                           f"(last increment {increment:.3g} mm, reached {state.lam:.6g} mm)")
+                break
+        result = _step_result(state, step, iterations, state.linear.stats.factorisations - factor_before,
+                              substeps, converged, message, time.perf_counter() - t0)
+        peak = max(peak, result.load)
+        yield result
+        if not converged:
+            return
+        if opts.stop_fraction > 0 and peak > 0 and result.load < opts.stop_fraction * peak and step > 0:
+            return
+
+
+def _step_result(state: _Stepper, step, iterations, factorisations, substeps, converged, message, seconds):
+    problem = state.problem
+    mat, law = problem.material, problem.law
+    jump, stress = elements.facet_jumps_and_stresses(state.geometry, problem.lattice, state.u, mat.normal_modulus,
+                                                     mat.shear_modulus, state.ratio)
+    wf = state.geometry.weight_factor
+    stored = 0.5 * float(np.sum(wf * state.ratio * (mat.normal_modulus * jump[:, :, 0] ** 2
+                                                     + mat.shear_modulus * jump[:, :, 1] ** 2)))
+    dissipated = float(np.sum(state.area * law.dissipated(state.kappa, state.w0, state.strength))) + state.shear_dissipation
+    on_floor = state.ratio <= state.floor * (1 + 1e-12)
+    floor_force = float(np.abs(stress[:, :, 0] * state.area * on_floor).sum())
+    active = ~on_floor.all(axis=1)
+    detached = 0
+    if not active.all():
+        lat = problem.lattice
+        count, label = components(lat.n_nodes, lat.elements[active])
+        anchored = np.zeros(count, dtype=bool)
+        anchored[label[state.prescribed // 3]] = True
+        detached = int((~anchored[label]).sum())
+    return StepResult(step, float(state.lam), float(state.load), converged, iterations, factorisations, substeps,
+                      state.u.copy(), jump, stress, 1.0 - state.ratio, state.kappa.copy(),
+                      int((state.kappa > state.w0).sum()), detached, floor_force, float(state.external_work),
+                      stored, dissipated, seconds, message)
