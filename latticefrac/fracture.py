@@ -14,6 +14,7 @@ alike (Section 4.1); unloading follows the secant to the origin.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Iterator
 
@@ -48,7 +49,7 @@ class SecantOptions:
     displacement_tolerance: float = 1e-4
     max_iterations: int = 100
     max_cuts: int = 5
-    residual_ratio: float = 1e-6
+    residual_ratio: float = 1e-9
     stop_fraction: float = 0.0
     monotone: bool = False
 
@@ -156,6 +157,7 @@ class StepResult:
     stored_energy: float
     dissipated_energy: float
     seconds: float
+    solver: dict = field(default_factory=dict)
     message: str = ""
 
     @property
@@ -196,8 +198,14 @@ def admissible_element_length(law: SofteningLaw, material: ElasticMaterial, stre
     return lo
 
 
-def check_element_size(problem: FractureProblem, geometry: elements.ElementGeometry) -> str | None:
+class ElementSizeWarning(UserWarning):
+    """Elements too long for their softening law (snap-back within the element)."""
+
+
+def check_element_size(problem: FractureProblem, geometry: elements.ElementGeometry | None = None) -> str | None:
     """A warning naming the elements longer than the admissible length, or None."""
+    if geometry is None:
+        geometry = elements.build_element_geometry(problem.lattice, problem.gauss_points)
     limit = admissible_element_length(problem.law, problem.material)
     factor = 1.0 if problem.strength_factor is None else np.asarray(problem.strength_factor)
     # a weaker element stores less at onset: compare L f^2 against limit f_n^2
@@ -312,6 +320,8 @@ def run(problem: FractureProblem, solver="auto", **solver_options) -> Iterator[S
     converged False and the reason is yielded and the run ends. The run also ends when the load
     has fallen below ``options.stop_fraction`` of the peak."""
     state = _Stepper(problem, solver, solver_options)
+    if state.size_warning:
+        warnings.warn(state.size_warning, ElementSizeWarning, stacklevel=2)
     opts = problem.options
     peak = 0.0
     for step, target in enumerate(np.asarray(problem.targets, dtype=float)):
@@ -376,4 +386,4 @@ def _step_result(state: _Stepper, step, iterations, factorisations, substeps, co
     return StepResult(step, float(state.lam), float(state.load), converged, iterations, factorisations, substeps,
                       state.u.copy(), jump, stress, 1.0 - state.ratio, state.kappa.copy(),
                       int((state.kappa > state.w0).sum()), detached, floor_force, float(state.external_work),
-                      stored, dissipated, seconds, message)
+                      stored, dissipated, seconds, state.linear.stats.as_dict(), message)

@@ -49,6 +49,8 @@ def summarize(problem: fracture.FractureProblem, steps: list, wall: float, solve
         "dofs": problem.lattice.n_dofs,
         "run_seconds": wall,
         "lattice_notes": list(problem.lattice.notes),
+        "element_size_warning": fracture.check_element_size(problem) or "",
+        "residual_ratio": problem.options.residual_ratio,
         "units": {"load": "N", "displacement": "mm", "energy": "N mm", "stress": "MPa"},
     }
     summary.update(extra or {})
@@ -66,8 +68,7 @@ def execute(problem: fracture.FractureProblem, solver: str, progress=None) -> tu
             progress(f"step {result.step:4d}  u {result.imposed_displacement:.5g} mm  load {result.load:.5g} N  "
                      f"iterations {result.iterations:3d}  cracked {result.cracked_gauss_points}"
                      + ("" if result.converged else f"  FAILED: {result.message}"))
-    stats = getattr(runner, "solver_stats", None)
-    return steps, stats or {}, time.perf_counter() - t0
+    return steps, (steps[-1].solver if steps else {}), time.perf_counter() - t0
 
 
 def _check_law(p):
