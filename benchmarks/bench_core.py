@@ -53,8 +53,15 @@ def summary(times):
     return {"min": min(times), "median": statistics.median(times), "runs": times}
 
 
-def maxrss_gb():
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # kB on Linux
+@contextlib.contextmanager
+def peak_rss(record, name):
+    """record[name] = the resident-set high-water mark (GB) during the block: Linux resets
+    VmHWM when 5 is written to /proc/self/clear_refs. ru_maxrss cannot be reset."""
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
+    yield
+    kb = next(int(ln.split()[1]) for ln in open("/proc/self/status") if ln.startswith("VmHWM"))
+    record[name] = kb / 2**20
 
 
 @contextlib.contextmanager
@@ -249,49 +256,50 @@ def run_size(particles, threads, repeat):
 
     wall0 = time.perf_counter()
     res = {"load_before": os.getloadavg()[0], "first_call": first_calls(), "rss_gb": {}, "threads": {}}
-    t0 = time.perf_counter()
-    lat = make_lattice(particles)
-    res["generate_seconds"] = time.perf_counter() - t0
+    rss = res["rss_gb"]
+    with peak_rss(rss, "generate"):
+        t0 = time.perf_counter()
+        lat = make_lattice(particles)
+        res["generate_seconds"] = time.perf_counter() - t0
     prescribed = prescribed_dofs(lat)
-    res["rss_gb"]["lattice"] = maxrss_gb()
     log(f"{particles}: {lat.n_nodes} particles, {lat.n_elements} elements, "
         f"generated in {res['generate_seconds']:.1f} s")
-    for t in threads:
-        with numba_threads(t), blas_threads(1):
-            r, pat, part = bench_pattern(lat, prescribed, repeat)
-            r_k, geo, ke = bench_kernels(lat, repeat)
-            r_a, kff, data = bench_refill(lat, pat, part, ke, repeat)
-        res["threads"][t] = r | r_k | r_a
-        res["threads"][t]["numba_total"] = summary(
-            [a + b for a, b in zip(r_k["element_stiffness"]["runs"], r_a["refill_gather"]["runs"])])
-        log(f"{particles}: kernels and assembly on {t} thread(s) done")
-    res["rss_gb"]["assembly"] = maxrss_gb()
+    with peak_rss(rss, "pattern_kernels_refill"):
+        for t in threads:
+            pat = part = geo = ke = kff = data = None  # one copy alive at a time
+            with numba_threads(t), blas_threads(1):
+                r, pat, part = bench_pattern(lat, prescribed, repeat)
+                r_k, geo, ke = bench_kernels(lat, repeat)
+                r_a, kff, data = bench_refill(lat, pat, part, ke, repeat)
+            res["threads"][t] = r | r_k | r_a
+            res["threads"][t]["numba_total"] = summary(
+                [a + b for a, b in zip(r_k["element_stiffness"]["runs"], r_a["refill_gather"]["runs"])])
+            log(f"{particles}: kernels and assembly on {t} thread(s) done")
     free = part.free
     res.update(particles=lat.n_nodes, elements=lat.n_elements, free_dofs=len(free), nnz_ff=kff.nnz)
 
-    with blas_threads(1):
+    with peak_rss(rss, "numpy_coo"), blas_threads(1):
         res["numpy"], kff_np = numpy_free_matrix(lat, geo, free, repeat)
-    res["numpy"]["max_rel_difference"] = float(abs(kff_np - kff).max() / abs(kff).max())
-    del kff_np
-    res["rss_gb"]["numpy_assembly"] = maxrss_gb()
+        res["numpy"]["max_rel_difference"] = float(abs(kff_np - kff).max() / abs(kff).max())
+        del kff_np
 
     u = np.zeros(lat.n_dofs)
     u[3 * lat.node_set("top") + 1] = 0.01
     rhs = -(pat.matrix(data) @ u)[free]
     del pat, geo, ke, data
-    for t in threads:
-        with numba_threads(t), blas_threads(t):
-            res["threads"][t]["cholmod"] = bench_cholmod(kff, rhs, repeat)
-        log(f"{particles}: CHOLMOD on {t} thread(s) done")
-    res["rss_gb"]["cholmod"] = maxrss_gb()
+    with peak_rss(rss, "cholmod"):
+        for t in threads:
+            with numba_threads(t), blas_threads(t):
+                res["threads"][t]["cholmod"] = bench_cholmod(kff, rhs, repeat)
+            log(f"{particles}: CHOLMOD on {t} thread(s) done")
     with numba_threads(1), blas_threads(1):
         if lat.n_nodes <= SPSOLVE_MAX:
-            res["spsolve"] = bench_spsolve(kff, rhs, repeat)
-            res["rss_gb"]["spsolve"] = maxrss_gb()
+            with peak_rss(rss, "spsolve"):
+                res["spsolve"] = bench_spsolve(kff, rhs, repeat)
             log(f"{particles}: spsolve done")
-        res["amg"] = bench_amg(kff, rhs, rigid_body_modes(lat.nodes)[free], repeat)
-    res["rss_gb"]["amg"] = maxrss_gb()
-    res["rss_gb"]["peak"] = maxrss_gb()
+        with peak_rss(rss, "amg"):
+            res["amg"] = bench_amg(kff, rhs, rigid_body_modes(lat.nodes)[free], repeat)
+    rss["whole_run"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # kB on Linux
     res["wall_seconds"] = time.perf_counter() - wall0
     res["load_after"] = os.getloadavg()[0]
     return res
@@ -340,14 +348,13 @@ def child(args, extra_env=None):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def fmt(s, digits=3):
-    """'min / median' of a summary, in seconds or milliseconds."""
-    if s is None:
-        return "-"
-    lo, med = s["min"], s["median"]
-    if med < 0.1:
-        return f"{lo * 1e3:.3g} / {med * 1e3:.3g} ms"
-    return f"{lo:.{digits}g} / {med:.{digits}g} s"
+def secs(x):
+    return f"{x * 1e3:.3g} ms" if x < 0.1 else f"{x:.3g} s"
+
+
+def fmt(s):
+    """'min / median' of a summary."""
+    return "-" if s is None else f"{secs(s['min'])} / {secs(s['median'])}"
 
 
 def ratio(a, b):
@@ -365,15 +372,22 @@ def tables(result, command):
            f"Times are min / median of {result['repeat']} runs.", ""]
     regen = f"Regenerate: `{command}`"
 
+    phases = ("generate", "pattern_kernels_refill", "numpy_coo", "cholmod", "spsolve", "amg")
     out += ["### Sizes, generation and memory", "", regen, "",
-            "| target | particles | elements | free DOF | nnz (free) | generate | peak RSS | wall (all runs) |",
-            "|---|---|---|---|---|---|---|---|"]
+            "Peak RSS: ru_maxrss of the size's process; by phase: the VmHWM high-water mark during "
+            "generation / pattern + kernels + refill / NumPy COO / CHOLMOD / spsolve / AMG (GB, "
+            "including what earlier phases still hold: lattice, matrix).", "",
+            "| target | particles | elements | free DOF | nnz (free) | generate | peak RSS | by phase | "
+            "wall (all runs) | load avg (1 min) |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for target, r in rows.items():
         if "error" in r:
-            out.append(f"| {target} | {r['error']} after {r['wall_seconds']:.0f} s | | | | | | |")
+            out.append(f"| {target} | {r['error']} after {r['wall_seconds']:.0f} s |" + " |" * 8)
             continue
+        by_phase = " / ".join(f"{r['rss_gb'][k]:.1f}" if k in r["rss_gb"] else "-" for k in phases)
         out.append(f"| {target} | {r['particles']} | {r['elements']} | {r['free_dofs']} | {r['nnz_ff']} | "
-                   f"{r['generate_seconds']:.2f} s | {r['rss_gb']['peak']:.2f} GB | {r['wall_seconds']:.0f} s |")
+                   f"{r['generate_seconds']:.2f} s | {r['rss_gb']['whole_run']:.2f} GB | {by_phase} | "
+                   f"{r['wall_seconds']:.0f} s | {r['load_before']:.1f} -> {r['load_after']:.1f} |")
 
     out += ["", "### Pattern, kernels and assembly", "", regen, "",
             "Refill = `assembly.refill` + `Partition.free_matrix`; NumPy = einsum element matrices + "
@@ -398,28 +412,41 @@ def tables(result, command):
             "residual) are serial: measured once, on one BLAS thread. spsolve only up to "
             f"{SPSOLVE_MAX // 1000}k particles.", "",
             "| particles | threads | CHOLMOD analyse | factor | refactor | solve | spsolve | spsolve / CHOLMOD "
-            "(analyse+factor+solve) | AMG setup | AMG solve (iterations) |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+            "analyse+factor+solve | spsolve / CHOLMOD refactor+solve | AMG setup | AMG solve (iterations) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in (r for r in rows.values() if "error" not in r):
         sps, amg = r.get("spsolve"), r["amg"]
         for t, k in r["threads"].items():
             c = k["cholmod"]
-            first = c["analyse"]["median"] + c["factor"]["median"] + c["solve"]["median"]
+            first = {"median": c["analyse"]["median"] + c["factor"]["median"] + c["solve"]["median"]}
+            again = {"median": c["refactor"]["median"] + c["solve"]["median"]}
             serial = t == next(iter(r["threads"]))
             out.append(
                 f"| {r['particles']} | {t} | {fmt(c['analyse'])} | {fmt(c['factor'])} | {fmt(c['refactor'])} | "
                 f"{fmt(c['solve'])} | {fmt(sps['solve']) if sps and serial else '-'} | "
-                f"{ratio(sps['solve'], {'median': first}) if sps else '-'} | "
+                f"{ratio(sps['solve'], first) if sps else '-'} | {ratio(sps['solve'], again) if sps else '-'} | "
                 f"{fmt(amg['setup']) if serial else '-'} | "
                 + (f"{fmt(amg['solve'])} ({'/'.join(map(str, sorted(set(amg['iterations']))))})" if serial else "-")
                 + " |")
 
+    out += ["", "### Speed-up over the first thread count (medians)", "", regen, "",
+            "| particles | threads | element geometry | element stiffness | refill | pattern + partition | "
+            "CHOLMOD factor | CHOLMOD refactor |", "|---|---|---|---|---|---|---|---|"]
+    for r in (r for r in rows.values() if "error" not in r):
+        (t0, base), *others = r["threads"].items()
+        for t, k in others:
+            cells = [ratio(base[key], k[key]) for key in ("element_geometry", "element_stiffness", "refill_gather")]
+            cells.append(ratio({"median": base["build_pattern"]["median"] + base["partition"]["median"]},
+                               {"median": k["build_pattern"]["median"] + k["partition"]["median"]}))
+            cells += [ratio(base["cholmod"][key], k["cholmod"][key]) for key in ("factor", "refactor")]
+            out.append(f"| {r['particles']} | {t} vs {t0} | " + " | ".join(cells) + " |")
+
     w = result["warmup"]
-    names = [k for k in w["compile"] if "error" not in w["compile"]]
+    names = [k for k in w["compile"] if k not in ("error", "wall_seconds")]
     out += ["", "### JIT warm-up (first call on a 50-particle lattice, fresh process)", "", regen, "",
             "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for label, key in (("empty Numba cache (compile)", "compile"), ("cache load", "cache_load")):
-        out.append(f"| {label} | " + " | ".join(f"{w[key].get(n, float('nan')):.2f} s" for n in names) + " |")
+        out.append(f"| {label} | " + " | ".join(secs(w[key][n]) if n in w[key] else "-" for n in names) + " |")
     return "\n".join(out)
 
 

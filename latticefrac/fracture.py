@@ -35,26 +35,31 @@ from latticefrac.solvers import make_solver
 class SecantOptions:
     """Tolerances and limits of the secant iteration.
 
-    ratio_tolerance: largest change of any Gauss point's secant ratio between two iterations;
-    displacement_tolerance: relative change of the displacement vector (2-norm);
-    max_iterations per (sub)step; max_cuts: how many times a non-converged step is halved;
+    residual_tolerance: the iteration stops when the out-of-balance force at the free dofs,
+    evaluated with the moduli updated from the latest openings, falls below this fraction of
+    the force at the prescribed dofs (2-norms), or when no modulus changes;
+    max_iterations per (sub)step and per attempt; max_cuts: how many times a non-converged step
+    is halved;
     residual_ratio: floor of the secant ratio of fully opened facets (keeps the system
     solvable; the force it carries is reported); stop_fraction: the run ends once the load has
     fallen below this fraction of the peak after the peak (0 disables); monotone: within a step
     the trial opening never decreases between iterations (damage grows monotonically, which
-    makes the iteration converge where snap-back makes it oscillate).
+    converges where snap-back makes the plain iteration oscillate, at the price of some excess
+    damage). False (default): plain iterations, halving a step that does not converge, and
+    monotone ones only to rescue a step at the finest cut. Halving first matters: where many
+    Gauss points reach onset in the same step (a uniform bar), the first iterate cracks them
+    all, and a cracked state is an equilibrium too; plain iterations let them close again.
     """
 
-    ratio_tolerance: float = 1e-3
-    displacement_tolerance: float = 1e-4
-    max_iterations: int = 100
+    residual_tolerance: float = 1e-4
+    max_iterations: int = 300
     max_cuts: int = 5
     residual_ratio: float = 1e-9
     stop_fraction: float = 0.0
     monotone: bool = False
 
     def __post_init__(self):
-        for name in ("ratio_tolerance", "displacement_tolerance", "residual_ratio"):
+        for name in ("residual_tolerance", "residual_ratio"):
             v = getattr(self, name)
             if not (0 < v < 1):
                 raise InputError(f"{name} must lie in (0, 1), got {v!r}")
@@ -260,49 +265,62 @@ class _Stepper:
         ratio = np.where(cracked, law.envelope(k, self.w0, self.strength) / elastic_traction, 1.0)
         return np.maximum(ratio, self.floor)
 
-    def _solve(self, ratio, lam):
+    def _assemble(self, ratio):
+        """Refill the matrices for ``ratio``: only the elements whose ratio changed since the
+        last assembly, and only the rows of their nodes."""
         changed = np.flatnonzero(np.any(ratio != self.assembled_ratio, axis=1))
         if len(changed) == self.problem.lattice.n_elements:
-            full, kff = self.model.assemble(ratio)
-        else:
+            self.full, self.kff = self.model.assemble(ratio)
+        elif len(changed):
             nodes = np.unique(self.problem.lattice.elements[changed])
-            full, kff = self.model.assemble(ratio, element_ids=changed, node_ids=nodes)
+            self.full, self.kff = self.model.assemble(ratio, element_ids=changed, node_ids=nodes)
         self.assembled_ratio[changed] = ratio[changed]
+        return len(changed)
+
+    def _solve(self, lam):
         prescribed = lam * self.pattern_values  # fixed dofs are zero
-        rhs = -(full @ prescribed)[self.free]
+        rhs = -(self.full @ prescribed)[self.free]
         u = prescribed.copy()
-        self.linear.update(kff)
+        self.linear.update(self.kff)
         u[self.free] = self.linear.solve(rhs, x0=self.u[self.free])
         if not np.isfinite(u).all():
             raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
-        return u, full
+        return u
 
-    def iterate(self, lam):
-        """Secant iterations at imposed displacement lam. Returns (converged, u, kappa, ratio,
-        full matrix, iterations)."""
+    def iterate(self, lam, monotone):
+        """Secant iterations at imposed displacement lam (eq. 23).
+
+        The iteration is a fixed point kappa = G(kappa): moduli from the openings kappa, solve,
+        new openings G. It converges slowly where the rest of the specimen is much more
+        compliant than the opening crack (a fine mesh, a long bar). Anderson mixing of the
+        openings was tried and rejected: its extrapolations jumped to equilibria with more
+        cracked layers (a bar with several cracked layers is an equilibrium too). The step has converged when the out-of-balance force at the free dofs, with the moduli
+        updated from the latest openings, is below ``residual_tolerance`` x the force at the
+        prescribed ones. Returns (converged, u, kappa, jump, iterations); on convergence the
+        assembled matrices hold the moduli that go with kappa.
+        """
         opts = self.problem.options
         mat = self.problem.material
-        ratio = self.ratio.copy()
-        kappa_trial = self.kappa.copy()
-        u_prev = self.u
+        x = self.kappa
         for k in range(1, opts.max_iterations + 1):
-            u, full = self._solve(ratio, lam)
+            self._assemble(self.secant_ratio(x))
+            u = self._solve(lam)
             jump, _ = elements.facet_jumps_and_stresses(self.geometry, self.problem.lattice, u,
                                                         mat.normal_modulus, mat.shear_modulus)
-            base = kappa_trial if opts.monotone else self.kappa
-            kappa_new = np.maximum(base, jump[:, :, 0])
-            ratio_new = self.secant_ratio(kappa_new)
-            d_ratio = float(np.abs(ratio_new - ratio).max())
-            d_u = float(np.linalg.norm(u - u_prev) / max(np.linalg.norm(u), 1e-300))
-            u_prev = u
-            if d_ratio <= opts.ratio_tolerance and (d_u <= opts.displacement_tolerance or d_ratio == 0.0):
-                return True, u, kappa_new, ratio, full, jump, k
-            ratio, kappa_trial = ratio_new, kappa_new
-        return False, u, kappa_new, ratio, full, jump, opts.max_iterations
+            g = np.maximum(x if monotone else self.kappa, jump[:, :, 0])
+            changed = self._assemble(self.secant_ratio(g))
+            internal = self.full @ u
+            scale = np.linalg.norm(internal[self.prescribed])
+            residual = np.linalg.norm(internal[self.free]) / scale if scale > 0 else 0.0
+            if changed == 0 or residual <= opts.residual_tolerance:
+                return True, u, g, jump, k
+            x = g
+        return False, u, g, jump, opts.max_iterations
 
-    def commit(self, lam, u, kappa, ratio, full, jump):
+    def commit(self, lam, u, kappa, jump):
         mat = self.problem.material
-        reactions = full @ u
+        ratio = self.secant_ratio(kappa)
+        reactions = self.full @ u
         load = float(reactions[self.loaded] @ self.problem.pattern)
         self.external_work += 0.5 * (load + self.load) * (lam - self.lam)
         shear_sq = jump[:, :, 1] ** 2
@@ -337,14 +355,19 @@ def run(problem: FractureProblem, solver="auto", **solver_options) -> Iterator[S
             if (increment > 0 and nxt > target) or (increment < 0 and nxt < target) or abs(target - nxt) < 1e-12 * abs(increment):
                 nxt = target
             try:
-                ok, u, kappa, ratio, full, jump, its = state.iterate(nxt)
+                ok, u, kappa, jump, its = state.iterate(nxt, opts.monotone)
+                iterations += its
+                if not ok and not opts.monotone and level == opts.max_cuts:
+                    # the last resort: damage growing monotonically within the step converges
+                    # where the plain iteration oscillates (it may crack a little too much)
+                    ok, u, kappa, jump, its = state.iterate(nxt, True)
+                    iterations += its
             except LatticeFracError as exc:
                 ok, its, message = False, 0, f"{type(exc).__name__}: {exc}"
                 converged = False
                 break
-            iterations += its
             if ok:
-                state.commit(nxt, u, kappa, ratio, full, jump)
+                state.commit(nxt, u, kappa, jump)
                 substeps += 1
             elif level < opts.max_cuts:
                 level += 1

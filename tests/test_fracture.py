@@ -73,12 +73,23 @@ def test_unloading_follows_the_secant_and_damage_never_heals():
 
 
 def test_a_step_that_cannot_converge_is_reported_and_earlier_steps_kept():
-    law = ExponentialSoftening(F_N, G_F)
-    options = fracture.SecantOptions(max_iterations=1, max_cuts=1)
-    steps = pull_apart(law, np.array([0.5, 1.0, 3.0, 6.0]) * F_N / E_N * 1.0, options=options)
+    # three particles in a row, the middle one free to move along the axis: past onset the
+    # secant iteration needs more than the one iteration allowed here
+    nodes = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    facets = np.array([[[0.5, -0.5], [0.5, 0.5]], [[1.5, -0.5], [1.5, 0.5]]])
+    lat = Lattice(nodes, np.array([[0, 1], [1, 2]]), facets)
+    fixed = prescribe([0], 0).merged(prescribe([0, 1, 2], 1)).merged(prescribe([0, 1, 2], 2))
+    w0 = F_N / E_N
+    problem = fracture.FractureProblem(
+        lat, ElasticMaterial(E_N, E_S), ExponentialSoftening(F_N, G_F), fixed, np.array([6]),
+        np.array([0.5, 1.0, 3.0, 6.0]) * w0, strength_factor=np.array([1.0, 0.9]),
+        options=fracture.SecantOptions(max_iterations=1, max_cuts=1))
+    steps = list(fracture.run(problem, solver="superlu"))
     assert [s.converged for s in steps[:2]] == [True, True]
-    assert not steps[-1].converged
+    assert not steps[-1].converged and len(steps) == 3
     assert "step 2" in steps[-1].message and "did not converge" in steps[-1].message
+    # what converged is kept: the failed step reports the last committed state
+    assert steps[-1].imposed_displacement < 3.0 * w0
 
 
 @pytest.fixture(scope="module", params=[2.0, 1.0, 0.5], ids=["h2", "h1", "h0.5"])
@@ -146,8 +157,8 @@ def test_bad_fracture_input_names_the_field():
         make_law("cubic", 1.0, 1.0)
     with pytest.raises(InputError, match="opening"):
         ExponentialSoftening(1.0, 1.0, "half")
-    with pytest.raises(InputError, match="ratio_tolerance"):
-        fracture.SecantOptions(ratio_tolerance=2.0)
+    with pytest.raises(InputError, match="residual_tolerance"):
+        fracture.SecantOptions(residual_tolerance=2.0)
     lat = two_particles()
     with pytest.raises(InputError, match="overlap"):
         fracture.FractureProblem(lat, ElasticMaterial(), ExponentialSoftening(1.0, 1.0), prescribe([0, 1], 0),
