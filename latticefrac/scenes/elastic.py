@@ -76,7 +76,7 @@ class Table1Params:
 PAPER_TABLE1 = {"1": {"1elm": 4, "2elm": 5, "3elm": 3, "4elm": 4}, "2": {"1elm": 3, "2elm": 3, "3elm": 3, "4elm": 3}}
 
 
-def run_table1(p: Table1Params, progress=None) -> SceneResult:
+def run_table1(p: Table1Params, progress=None, observers=()) -> SceneResult:
     material = ElasticMaterial(p.normal_modulus, p.shear_modulus)
     counts, arrays = {}, {}
     for g in p.gauss_points:
@@ -162,7 +162,7 @@ def uniaxial_case(p: UniaxialParams, arrangement: str, extend: bool):
     return lattice, result
 
 
-def run_uniaxial(p: UniaxialParams, progress=None) -> SceneResult:
+def run_uniaxial(p: UniaxialParams, progress=None, observers=()) -> SceneResult:
     cases, arrays = {}, {}
     for arrangement in p.arrangements:
         for extend in (False, True):
@@ -266,7 +266,7 @@ def beam_case(p: BeamParams, arrangement: str, divisions: int):
     return lattice, tip, constants, result
 
 
-def run_beam(p: BeamParams, progress=None) -> SceneResult:
+def run_beam(p: BeamParams, progress=None, observers=()) -> SceneResult:
     length = 5.0 * p.depth
     rows, arrays = [], {}
     for arrangement in p.arrangements:

@@ -10,7 +10,7 @@ import numpy as np
 from latticefrac import fracture, generate
 from latticefrac.constraints import prescribe
 from latticefrac.errors import InputError
-from latticefrac.params import check_positive, param
+from latticefrac.params import as_dict, check_positive, param
 from latticefrac.problem import ElasticMaterial
 from latticefrac.scenes import Scene, SceneResult
 from latticefrac.softening import LAWS, make_law
@@ -57,18 +57,35 @@ def summarize(problem: fracture.FractureProblem, steps: list, wall: float, solve
     return summary
 
 
-def execute(problem: fracture.FractureProblem, solver: str, progress=None) -> tuple[list, dict, float]:
-    """Run to the end, reporting each step through ``progress``; returns steps, solver stats, seconds."""
+def execute(problem: fracture.FractureProblem, solver: str, progress=None, observers=(), info=None):
+    """Run to the end, passing each step to ``progress`` (a callable taking a StepResult) and to
+    the observers (``latticefrac.record.Observer``). The observers are finished even when the
+    run is interrupted (Ctrl-C) or fails, so what they recorded stays readable. Returns steps,
+    solver statistics and seconds."""
     t0 = time.perf_counter()
     steps = []
-    runner = fracture.run(problem, solver=solver)
-    for result in runner:
-        steps.append(result)
-        if progress:
-            progress(f"step {result.step:4d}  u {result.imposed_displacement:.5g} mm  load {result.load:.5g} N  "
-                     f"iterations {result.iterations:3d}  cracked {result.cracked_gauss_points}"
-                     + ("" if result.converged else f"  FAILED: {result.message}"))
+    info = dict(info or {})
+    for observer in observers:
+        observer.start(problem, info)
+    completed = False
+    try:
+        for result in fracture.run(problem, solver=solver):
+            steps.append(result)
+            for observer in observers:
+                observer.step(result)
+            if progress:
+                progress(result)
+        completed = True
+    finally:
+        for observer in observers:
+            observer.finish({"steps": len(steps), "interrupted": not completed})
     return steps, (steps[-1].solver if steps else {}), time.perf_counter() - t0
+
+
+def step_progress_line(result) -> str:
+    return (f"step {result.step:4d}  u {result.imposed_displacement:.5g} mm  load {result.load:.5g} N  "
+            f"iterations {result.iterations:3d}  cracked {result.cracked_gauss_points}"
+            + ("" if result.converged else f"  FAILED: {result.message}"))
 
 
 def _check_law(p):
@@ -149,9 +166,9 @@ def tension_analytic(p: TensionParams, ny: int, imposed: np.ndarray) -> np.ndarr
     return out
 
 
-def run_tension(p: TensionParams, progress=None) -> SceneResult:
+def run_tension(p: TensionParams, progress=None, observers=()) -> SceneResult:
     problem, ny, weak = tension_problem(p)
-    steps, stats, wall = execute(problem, p.solver, progress)
+    steps, stats, wall = execute(problem, p.solver, progress, observers, {"scene": "tension-fracture", "parameters": as_dict(p)})
     loads = np.array([s.load for s in steps])
     imposed = np.array([s.imposed_displacement for s in steps])
     analytic = tension_analytic(p, ny, imposed)
@@ -242,9 +259,10 @@ def cracks_at_notches(problem, step, p: PanelParams) -> dict:
     return out
 
 
-def run_panel(p: PanelParams, progress=None) -> SceneResult:
+def run_panel(p: PanelParams, progress=None, observers=()) -> SceneResult:
     problem = panel_problem(p)
-    steps, stats, wall = execute(problem, p.solver, progress)
+    name = "direct-tension" if isinstance(p, DirectTensionParams) else "double-edge-notched"
+    steps, stats, wall = execute(problem, p.solver, progress, observers, {"scene": name, "parameters": as_dict(p)})
     extra = {"cracked_elements_near_notch_tips": cracks_at_notches(problem, steps[-1], p) if steps else {}}
     return SceneResult(summarize(problem, steps, wall, _solver_stats(steps, stats, p.solver), extra),
                        {"steps": steps, "problem": problem})

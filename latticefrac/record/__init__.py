@@ -1,0 +1,104 @@
+"""Observers of a run: they receive the problem once and every step as it completes.
+
+``RecordedRun`` is what a recording holds, whether read back from an ``.rrd`` file
+(``latticefrac.record.rerun_io.read_rrd``) or built in memory from step results
+(``recorded_run_from_steps``); the headless viewer draws from it alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+FIELDS = ("damage", "stress", "displacement")
+
+
+class Observer(Protocol):
+    def start(self, problem, info: dict) -> None:
+        """Static data, once: the lattice, the scene name and parameters, units, the solver."""
+
+    def step(self, result) -> None:
+        """One finished load step (a ``fracture.StepResult``)."""
+
+    def finish(self, summary: dict) -> None:
+        """The run's summary; also called (with what is known) after an interruption."""
+
+
+@dataclass(frozen=True, eq=False)
+class RecordedRun:
+    """A fracture run as recorded. Shapes: n particles, m elements, g Gauss points, s steps.
+
+    nodes (n, 2), elements (m, 2), facets (m, 2, 2), particle_vertices (k, 2) and
+    particle_offsets (n + 1,) (outlines), all float64 / int64, mm. Per step: step (s,) int,
+    imposed_displacement (s,) mm, load (s,) N, iterations (s,), converged (s,) bool,
+    cracked (s,) cracked Gauss points, log (s,) one line each. Raw fields: fields[name][k] is
+    the float32 array of step k, or None where it was not recorded (every N-th step, fewer
+    fields): damage (m, g), stress (m, g, 2) MPa normal/tangential, displacement (n, 3) as
+    u, v (mm) and theta (rad).
+    """
+
+    scene: str
+    parameters: dict
+    units: dict
+    solver: str
+    gauss_points: int
+    nodes: np.ndarray
+    elements: np.ndarray
+    facets: np.ndarray
+    particle_vertices: np.ndarray
+    particle_offsets: np.ndarray
+    step: np.ndarray
+    imposed_displacement: np.ndarray
+    load: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    cracked: np.ndarray
+    log: list
+    fields: dict = field(default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        return int(len(self.step))
+
+    def field_at(self, name: str, k: int) -> np.ndarray | None:
+        values = self.fields.get(name)
+        return None if values is None else values[k]
+
+    def last_step_with(self, name: str, k: int | None = None) -> int | None:
+        """The latest step index <= k (the last by default) that has field ``name``."""
+        values = self.fields.get(name) or []
+        upto = len(values) - 1 if k is None else min(k, len(values) - 1)
+        for i in range(upto, -1, -1):
+            if values[i] is not None:
+                return i
+        return None
+
+
+def step_log_line(result) -> str:
+    return (f"step {result.step}: u = {result.imposed_displacement:.6g} mm, load = {result.load:.6g} N, "
+            f"{result.iterations} iterations, {result.cracked_gauss_points} cracked Gauss points"
+            + ("" if result.converged else f", NOT CONVERGED: {result.message}"))
+
+
+def recorded_run_from_steps(problem, steps, scene: str = "", parameters: dict | None = None,
+                            solver: str = "", fields=FIELDS, every: int = 1) -> RecordedRun:
+    """What a recording of ``steps`` would hold, built in memory (for tests and notebooks)."""
+    lat = problem.lattice
+    particles = lat.particles
+    verts = particles.vertices if particles is not None else np.zeros((0, 2))
+    offsets = particles.offsets if particles is not None else np.zeros(lat.n_nodes + 1, np.int64)
+    raw = {name: [] for name in fields}
+    for k, s in enumerate(steps):
+        keep = k % every == 0 or k == len(steps) - 1
+        for name in fields:
+            value = {"damage": s.damage, "stress": s.stress, "displacement": s.displacement.reshape(-1, 3)}[name]
+            raw[name].append(value.astype(np.float32) if keep else None)
+    return RecordedRun(
+        scene, dict(parameters or {}), {"length": "mm", "load": "N", "stress": "MPa", "rotation": "rad"}, solver,
+        problem.gauss_points, lat.nodes, lat.elements, lat.facets, verts, offsets,
+        np.array([s.step for s in steps], dtype=np.int64),
+        np.array([s.imposed_displacement for s in steps]), np.array([s.load for s in steps]),
+        np.array([s.iterations for s in steps], dtype=np.int64), np.array([s.converged for s in steps]),
+        np.array([s.cracked_gauss_points for s in steps], dtype=np.int64), [step_log_line(s) for s in steps], raw)
