@@ -64,6 +64,61 @@ def cmd_scenes(args) -> int:
     return 0
 
 
+def _observers(args) -> list:
+    observers = []
+    if args.record or args.live:
+        from latticefrac.record.rerun_io import RerunRecorder
+
+        fields = tuple(f for f in (args.record_fields or "damage,stress,displacement").split(",") if f)
+        observers.append(RerunRecorder(args.record, live=args.live, fields=fields, every=args.record_every,
+                                       color_by=args.color_by, deformed=args.deformed))
+    if args.vtu:
+        from latticefrac.record.vtu import VtuWriter
+
+        observers.append(VtuWriter(args.vtu, every=args.vtu_every))
+    return observers
+
+
+class _Progress:
+    """A progress bar on standard error for load steps; plain lines for other messages."""
+
+    def __init__(self, enabled: bool, total: int | None):
+        self.enabled = enabled
+        self.total = total
+        self._bar = None
+
+    def __enter__(self):
+        if self.enabled and self.total:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+            from rich.console import Console
+
+            self._bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                 TimeElapsedColumn(), TextColumn("{task.fields[status]}"),
+                                 console=Console(stderr=True), transient=False)
+            self._bar.start()
+            self._task = self._bar.add_task("steps", total=self.total, status="")
+        return self
+
+    def __call__(self, message) -> None:
+        if not self.enabled:
+            return
+        if isinstance(message, str):
+            (self._bar.console.print if self._bar else lambda m: print(m, file=sys.stderr, flush=True))(message)
+            return
+        status = (f"u {message.imposed_displacement:.4g} mm  load {message.load:.4g} N  "
+                  f"it {message.iterations}  cracked {message.cracked_gauss_points}")
+        if self._bar:
+            self._bar.update(self._task, completed=message.step + 1, status=status)
+        else:
+            print(f"step {message.step}: {status}", file=sys.stderr, flush=True)
+        if not message.converged:
+            self("step failed: " + message.message)
+
+    def __exit__(self, *exc):
+        if self._bar:
+            self._bar.stop()
+
+
 def cmd_run(args) -> int:
     from latticefrac import scenes
     from latticefrac.params import as_dict, parse_assignments, resolve
@@ -75,28 +130,63 @@ def cmd_run(args) -> int:
     overrides.update(parse_assignments(args.set))
     scene = scenes.get(target)
     params = resolve(scene.params, overrides)
-    progress = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    observers = _observers(args)
+    if observers and not scene.records:
+        raise InputError(f"scene {scene.name!r} has no load steps to record (--record, --live and --vtu "
+                         "apply to the fracture scenes)")
     threads = _set_threads(args.threads)
     t0 = time.perf_counter()
-    result = scene.run(params, progress=progress)
-    wall = time.perf_counter() - t0
-    summary = {"scene": scene.name, "parameters": as_dict(params), **result.summary,
-               "wall_seconds": wall, "threads": threads, "versions": _versions()}
-    text = json.dumps(summary, indent=2, default=_json_default)
-    if args.json == "-":
-        print(text)
-    elif args.json:
-        Path(args.json).write_text(text + "\n")
-        if progress:
+    with _Progress(not args.quiet, getattr(params, "steps", None) if scene.records else None) as progress:
+        result = scene.run(params, progress=progress, observers=observers)
+        wall = time.perf_counter() - t0
+        summary = {"scene": scene.name, "parameters": as_dict(params), **result.summary,
+                   "wall_seconds": wall, "threads": threads, "versions": _versions()}
+        text = json.dumps(summary, indent=2, default=_json_default)
+        if args.json == "-":
+            print(text)
+        elif args.json:
+            Path(args.json).write_text(text + "\n")
             progress(f"wrote {args.json}")
-    if args.plot:
-        if scene.figure is None:
-            raise InputError(f"scene {scene.name!r} has no figure")
-        scene.figure(result, Path(args.plot))
-        if progress:
+        if args.record:
+            progress(f"wrote {args.record} (open it with: rerun {args.record})")
+        if args.vtu:
+            progress(f"wrote {args.vtu}/ (ParaView: open the .pvd)")
+        if args.plot:
+            if scene.figure is None:
+                raise InputError(f"scene {scene.name!r} has no --plot figure (fracture runs: latticefrac render RUN.rrd)")
+            scene.figure(result, Path(args.plot))
             progress(f"wrote {args.plot}")
-    if not args.json and not args.plot and progress:
-        progress(f"{scene.name} done in {wall:.2f} s (use --json FILE|- for the summary)")
+        if not args.json and not args.plot:
+            progress(f"{scene.name} done in {wall:.2f} s (use --json FILE|- for the summary)")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from latticefrac.record.rerun_io import read_rrd
+    from viz.render import render
+
+    path = Path(args.recording)
+    if not path.exists():
+        raise InputError(f"recording not found: {path}")
+    run = read_rrd(path)
+    t0 = time.perf_counter()
+    render(run, Path(args.output), step=args.step, field=args.field, deformed=args.deformed)
+    print(f"wrote {args.output} in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    from latticefrac.record.rerun_io import inspect_rrd
+
+    path = Path(args.recording)
+    if not path.exists():
+        raise InputError(f"recording not found: {path}")
+    info = inspect_rrd(path)
+    if args.json:
+        print(json.dumps(info, indent=2, default=_json_default))
+    else:
+        for key, value in info.items():
+            print(f"{key:<28} {value}")
     return 0
 
 
@@ -127,10 +217,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", help="scene name (see 'latticefrac scenes') or a .toml scene file")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--json", metavar="FILE|-", help="write the JSON summary to FILE, or '-' for standard output")
-    p.add_argument("--plot", metavar="PNG", help="write the scene's figure")
+    p.add_argument("--plot", metavar="PNG", help="write the scene's figure (elastic scenes)")
+    p.add_argument("--record", metavar="RUN.rrd", help="stream every load step to a Rerun recording")
+    p.add_argument("--live", action="store_true", help="stream to a running Rerun viewer instead of (or as well as) a file")
+    p.add_argument("--record-every", type=int, default=1, metavar="N", help="raw fields every N-th step (default 1)")
+    p.add_argument("--record-fields", metavar="LIST", help="raw fields to record: damage,stress,displacement (default all)")
+    p.add_argument("--color-by", default="damage", choices=("damage", "max_stress", "displacement"),
+                   help="what colours the particles in the recording")
+    p.add_argument("--deformed", action="store_true", help="also record deformed particle outlines (about 3x the size)")
+    p.add_argument("--vtu", metavar="DIR", help="write ParaView files (.vtu per step and a .pvd series) into DIR")
+    p.add_argument("--vtu-every", type=int, default=1, metavar="N", help="a .vtu every N-th step (default 1)")
     p.add_argument("--threads", type=int, help="Numba threads (default: all cores)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("render", help="draw a recording without a window: .png (a step) or .mp4/.gif (the run)")
+    p.add_argument("recording", help="a .rrd written by 'latticefrac run --record'")
+    p.add_argument("-o", "--output", required=True, help="OUT.png, OUT.mp4 or OUT.gif")
+    p.add_argument("--step", type=int, help="the step of a .png (default: the last)")
+    p.add_argument("--field", default="damage", choices=("damage", "max_stress", "displacement"))
+    p.add_argument("--deformed", action="store_true", help="draw deformed particles")
+    p.set_defaults(func=cmd_render)
+    p = sub.add_parser("inspect", help="what a recording holds: scene, size, steps, peak load, cracks")
+    p.add_argument("recording")
+    p.add_argument("--json", action="store_true", help="as JSON")
+    p.set_defaults(func=cmd_inspect)
     p = sub.add_parser("warmup", help="compile the kernels (cached on disk for later starts)")
     p.set_defaults(func=cmd_warmup)
     return parser

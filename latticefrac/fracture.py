@@ -38,7 +38,10 @@ class SecantOptions:
     residual_tolerance: the iteration stops when the out-of-balance force at the free dofs,
     evaluated with the moduli updated from the latest openings, falls below this fraction of
     the force at the prescribed dofs (2-norms), or when no modulus changes;
-    max_iterations per (sub)step and per attempt; max_cuts: how many times a non-converged step
+    max_iterations per (sub)step and per attempt; max_new_cracks: a (sub)step whose first
+    iterate would start more Gauss points cracking than this is halved (up to max_onset_cuts
+    times per step), so that in a nearly uniform field the most stressed points crack first,
+    unload their neighbours and localise, instead of all softening together (0 disables); max_cuts: how many times a non-converged step
     is halved;
     residual_ratio: floor of the secant ratio of fully opened facets (keeps the system
     solvable; the force it carries is reported); stop_fraction: the run ends once the load has
@@ -53,6 +56,8 @@ class SecantOptions:
 
     residual_tolerance: float = 1e-4
     max_iterations: int = 300
+    max_new_cracks: int = 20
+    max_onset_cuts: int = 12
     max_cuts: int = 5
     residual_ratio: float = 1e-9
     stop_fraction: float = 0.0
@@ -225,7 +230,7 @@ def check_element_size(problem: FractureProblem, geometry: elements.ElementGeome
 class _Stepper:
     """The mutable state of one run, kept out of the public data."""
 
-    def __init__(self, problem: FractureProblem, solver, solver_options):
+    def __init__(self, problem: FractureProblem, solver, solver_options, partial_assembly=True):
         self.problem = problem
         lat = problem.lattice
         loaded = np.asarray(problem.loaded_dofs, dtype=np.int64)
@@ -255,6 +260,7 @@ class _Stepper:
         self.loaded = loaded
         self.linear = make_solver(solver, len(self.free), rigid_body_modes(lat.nodes)[self.free], **solver_options)
         self.floor = problem.options.residual_ratio
+        self.partial_assembly = partial_assembly
         self.iterations = 0
 
     def secant_ratio(self, kappa):
@@ -269,7 +275,7 @@ class _Stepper:
         """Refill the matrices for ``ratio``: only the elements whose ratio changed since the
         last assembly, and only the rows of their nodes."""
         changed = np.flatnonzero(np.any(ratio != self.assembled_ratio, axis=1))
-        if len(changed) == self.problem.lattice.n_elements:
+        if len(changed) == self.problem.lattice.n_elements or (len(changed) and not self.partial_assembly):
             self.full, self.kff = self.model.assemble(ratio)
         elif len(changed):
             nodes = np.unique(self.problem.lattice.elements[changed])
@@ -287,7 +293,7 @@ class _Stepper:
             raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
         return u
 
-    def iterate(self, lam, monotone):
+    def iterate(self, lam, monotone, crack_limit=0):
         """Secant iterations at imposed displacement lam (eq. 23).
 
         The iteration is a fixed point kappa = G(kappa): moduli from the openings kappa, solve,
@@ -296,8 +302,11 @@ class _Stepper:
         openings was tried and rejected: its extrapolations jumped to equilibria with more
         cracked layers (a bar with several cracked layers is an equilibrium too). The step has converged when the out-of-balance force at the free dofs, with the moduli
         updated from the latest openings, is below ``residual_tolerance`` x the force at the
-        prescribed ones. Returns (converged, u, kappa, jump, iterations); on convergence the
-        assembled matrices hold the moduli that go with kappa.
+        prescribed ones. With ``crack_limit`` > 0 the attempt stops after the first solve if more
+        than that many Gauss points would start to crack (converged None), so that the caller
+        can resolve the onset sequence with a smaller increment. Returns (converged, u, kappa,
+        jump, iterations); on convergence the assembled matrices hold the moduli that go with
+        kappa.
         """
         opts = self.problem.options
         mat = self.problem.material
@@ -308,6 +317,10 @@ class _Stepper:
             jump, _ = elements.facet_jumps_and_stresses(self.geometry, self.problem.lattice, u,
                                                         mat.normal_modulus, mat.shear_modulus)
             g = np.maximum(x if monotone else self.kappa, jump[:, :, 0])
+            if k == 1 and crack_limit > 0:
+                onsets = int(np.count_nonzero((g > self.w0) & (self.kappa <= self.w0)))
+                if onsets > crack_limit:
+                    return None, u, g, jump, k
             changed = self._assemble(self.secant_ratio(g))
             internal = self.full @ u
             scale = np.linalg.norm(internal[self.prescribed])
@@ -332,12 +345,16 @@ class _Stepper:
         return reactions
 
 
-def run(problem: FractureProblem, solver="auto", **solver_options) -> Iterator[StepResult]:
+def run(problem: FractureProblem, solver="auto", partial_assembly: bool = True,
+        **solver_options) -> Iterator[StepResult]:
     """Yield a StepResult per target of ``problem.targets``; a step that does not converge is
     halved up to ``options.max_cuts`` times; if it still fails, a last StepResult with
     converged False and the reason is yielded and the run ends. The run also ends when the load
-    has fallen below ``options.stop_fraction`` of the peak."""
-    state = _Stepper(problem, solver, solver_options)
+    has fallen below ``options.stop_fraction`` of the peak. ``partial_assembly=False``
+    recomputes every element at every change (to measure what the partial refill saves);
+    ``solver_options`` go to the solver (``reuse_analysis`` for CHOLMOD; ``reuse_hierarchy``,
+    ``warm_start``, ``tolerance`` for AMG)."""
+    state = _Stepper(problem, solver, solver_options, partial_assembly)
     if state.size_warning:
         warnings.warn(state.size_warning, ElementSizeWarning, stacklevel=2)
     opts = problem.options
@@ -346,7 +363,7 @@ def run(problem: FractureProblem, solver="auto", **solver_options) -> Iterator[S
         t0 = time.perf_counter()
         factor_before = state.linear.stats.factorisations
         start = state.lam
-        level, substeps, iterations = 0, 0, 0
+        level, substeps, iterations, onset_cuts = 0, 0, 0, 0
         message = ""
         converged = True
         while state.lam != target:
@@ -355,8 +372,14 @@ def run(problem: FractureProblem, solver="auto", **solver_options) -> Iterator[S
             if (increment > 0 and nxt > target) or (increment < 0 and nxt < target) or abs(target - nxt) < 1e-12 * abs(increment):
                 nxt = target
             try:
-                ok, u, kappa, jump, its = state.iterate(nxt, opts.monotone)
+                limit = opts.max_new_cracks if onset_cuts < opts.max_onset_cuts else 0
+                ok, u, kappa, jump, its = state.iterate(nxt, opts.monotone, limit)
                 iterations += its
+                if ok is None:
+                    # too many Gauss points reach onset at once: resolve which crack first
+                    onset_cuts += 1
+                    level += 1
+                    continue
                 if not ok and not opts.monotone and level == opts.max_cuts:
                     # the last resort: damage growing monotonically within the step converges
                     # where the plain iteration oscillates (it may crack a little too much)
@@ -369,7 +392,8 @@ def run(problem: FractureProblem, solver="auto", **solver_options) -> Iterator[S
             if ok:
                 state.commit(nxt, u, kappa, jump)
                 substeps += 1
-            elif level < opts.max_cuts:
+                level = max(level - 1, 0)
+            elif level < opts.max_cuts + onset_cuts:
                 level += 1
             else:
                 converged = False

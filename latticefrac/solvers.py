@@ -82,7 +82,10 @@ SINGLE_THREAD_BLAS_BELOW = 200_000
 
 
 class CholmodSolver:
-    def __init__(self):
+    """``reuse_analysis=False`` redoes the fill-reducing analysis at every update (only to
+    measure what the reuse saves)."""
+
+    def __init__(self, reuse_analysis: bool = True):
         from sksparse import cholmod
 
         from threadpoolctl import ThreadpoolController
@@ -90,6 +93,7 @@ class CholmodSolver:
         self._cholmod = cholmod
         self._factor = None
         self._threadpools = ThreadpoolController()  # one library scan; limits are cheap after it
+        self.reuse_analysis = reuse_analysis
         self.stats = SolverStats("cholmod")
 
     def _blas_limit(self, n):
@@ -107,7 +111,7 @@ class CholmodSolver:
         with warnings.catch_warnings(), self._blas_limit(matrix.shape[0]):
             warnings.simplefilter("error", self._cholmod.CholmodWarning)
             try:
-                if self._factor is None:
+                if self._factor is None or not self.reuse_analysis:
                     t0 = time.perf_counter()
                     self._factor = self._cholmod.analyze(csc, mode="supernodal")
                     self.stats.analyses += 1
@@ -161,13 +165,14 @@ class AMGSolver:
     preconditioner of every later matrix (cheaper set-up, more iterations)."""
 
     def __init__(self, near_nullspace: np.ndarray, tolerance: float = 1e-10, max_iterations: int = 1000,
-                 reuse_hierarchy: bool = False):
+                 reuse_hierarchy: bool = False, warm_start: bool = True):
         if not (0 < tolerance < 1):
             raise InputError(f"amg tolerance must lie in (0, 1), got {tolerance!r}")
         self._near_nullspace = near_nullspace
         self.tolerance = tolerance
         self.max_iterations = max_iterations
         self.reuse_hierarchy = reuse_hierarchy
+        self.warm_start = warm_start
         self._hierarchy = None
         self._matrix = None
         self.stats = SolverStats("amg-cg")
@@ -195,7 +200,7 @@ class AMGSolver:
         if norm == 0.0:
             return np.zeros_like(rhs)
         preconditioner = self._hierarchy.aspreconditioner(cycle="V")
-        x, info = spla.cg(self._matrix, rhs, x0=x0, rtol=self.tolerance, maxiter=self.max_iterations,
+        x, info = spla.cg(self._matrix, rhs, x0=x0 if self.warm_start else None, rtol=self.tolerance, maxiter=self.max_iterations,
                           M=preconditioner, callback=lambda xk: residuals.append(0.0))
         self.stats.iterations += len(residuals)
         self.stats.solves += 1
@@ -219,9 +224,9 @@ def make_solver(kind, n_free: int, near_nullspace: np.ndarray | None = None, **o
         if not cholmod_available():
             raise InputError("solver 'cholmod' needs scikit-sparse (pip install 'latticefrac[cholmod]', "
                              "with Debian's libsuitesparse-dev installed)")
-        return CholmodSolver()
+        return CholmodSolver(**{k: v for k, v in options.items() if k == "reuse_analysis"})
     if kind is SolverKind.SUPERLU:
         return SuperLUSolver()
     if near_nullspace is None:
         raise InputError("solver 'amg' needs the rigid-body modes as near-nullspace")
-    return AMGSolver(near_nullspace, **options)
+    return AMGSolver(near_nullspace, **{k: v for k, v in options.items() if k != "reuse_analysis"})

@@ -163,3 +163,21 @@ def test_bad_fracture_input_names_the_field():
     with pytest.raises(InputError, match="overlap"):
         fracture.FractureProblem(lat, ElasticMaterial(), ExponentialSoftening(1.0, 1.0), prescribe([0, 1], 0),
                                  np.array([3]), np.array([1.0]))
+
+
+def test_partial_refill_and_solver_reuse_change_nothing():
+    from latticefrac.solvers import cholmod_available
+
+    p = resolve(scenes.PanelParams, {"width": "20", "height": "20", "notch_depth": "3", "min_distance": "2.5",
+                                     "final_displacement": "0.006", "steps": "12"})
+    problem = scenes.panel_problem(p)
+    solver = "cholmod" if cholmod_available() else "superlu"
+    reference = list(fracture.run(problem, solver=solver, partial_assembly=False))
+    partial = list(fracture.run(problem, solver=solver))
+    assert [s.iterations for s in partial] == [s.iterations for s in reference]
+    for a, b in zip(partial, reference):
+        np.testing.assert_allclose(a.displacement, b.displacement, rtol=0, atol=1e-12 * np.abs(b.displacement).max())
+        np.testing.assert_array_equal(a.damage > 0, b.damage > 0)
+    assert reference[-1].cracked_gauss_points > 0
+    amg = list(fracture.run(problem, solver="amg", tolerance=1e-12))
+    assert abs(amg[-1].load - reference[-1].load) <= 1e-6 * abs(reference[-1].load)

@@ -23,6 +23,7 @@ class Scene:
     params: type
     run: Callable
     figure: Callable | None = None  # (result, path) -> None; imported lazily (matplotlib)
+    records: bool = False  # has load steps that observers (recorders) can follow
 
 
 def registry() -> dict[str, Scene]:

@@ -195,7 +195,7 @@ def _solver_stats(steps, stats, requested):
 
 
 TENSION = Scene("tension-fracture", "Figs. 14-15: bar in uniaxial tension with a known crack layer, "
-                "load-displacement against the analytic curve", TensionParams, run_tension)
+                "load-displacement against the analytic curve", TensionParams, run_tension, records=True)
 
 
 # ------------------------------------------------------------- double-edge-notched, Figs 16-18
@@ -270,7 +270,7 @@ def run_panel(p: PanelParams, progress=None, observers=()) -> SceneResult:
 
 DOUBLE_EDGE_NOTCHED = Scene(
     "double-edge-notched", "Figs. 16-18: square panel with two edge notches at mid-height, pulled at the top; "
-    "several cracks", PanelParams, run_panel)
+    "several cracks", PanelParams, run_panel, records=True)
 
 
 @dataclass(frozen=True)
@@ -288,4 +288,4 @@ class DirectTensionParams(PanelParams):
 
 
 DIRECT_TENSION = Scene("direct-tension", "The OOFEM comparison: 100 mm Voronoi panel in direct tension, "
-                       "2 mm spacing, 100 steps to 0.1 mm", DirectTensionParams, run_panel)
+                       "2 mm spacing, 100 steps to 0.1 mm", DirectTensionParams, run_panel, records=True)
