@@ -53,6 +53,32 @@ def validate_supports(supports: Supports, n_dofs: int) -> None:
         raise InputError("supports have non-finite prescribed values")
 
 
+def underconstrained_groups(nodes: np.ndarray, elements: np.ndarray, prescribed: np.ndarray):
+    """Yield (members, rank, free_motion, prescribed_mask) for every group of particles,
+    connected through ``elements``, whose prescribed dofs suppress fewer than 3 rigid-body
+    modes: members the node ids, free_motion the (3 - rank, 3) combinations of x-translation,
+    y-translation and rotation left free."""
+    n = len(nodes)
+    count, label = components(n, elements) if len(elements) else (n, np.arange(n))
+    is_prescribed = np.zeros(3 * n, dtype=bool)
+    is_prescribed[prescribed] = True
+    order = np.argsort(label, kind="stable")
+    bounds = np.searchsorted(label[order], np.arange(count + 1))
+    for c in range(count):
+        members = order[bounds[c]:bounds[c + 1]]
+        pts = nodes[members]
+        local = is_prescribed[(3 * members[:, None] + np.arange(3)).ravel()]
+        scale = max(float(np.ptp(pts, axis=0).max()), 1.0)
+        restricted = rigid_body_modes(pts)[local] * np.array([1.0, 1.0, 1.0 / scale])
+        if restricted.shape[0] == 0:
+            yield members, 0, np.eye(3), local
+            continue
+        _, sv, vt = np.linalg.svd(restricted, full_matrices=True)
+        rank = int((sv > 1e-10 * max(sv.max(), 1e-300)).sum())
+        if rank < 3:
+            yield members, rank, vt[rank:], local
+
+
 def check_rigid_body_suppressed(nodes: np.ndarray, elements: np.ndarray, prescribed: np.ndarray) -> None:
     """Raise UnderConstrainedError if some connected group of particles can still move rigidly.
 
@@ -60,33 +86,16 @@ def check_rigid_body_suppressed(nodes: np.ndarray, elements: np.ndarray, prescri
     restricted to its prescribed dofs must have rank 3; the message names the group and the
     motion left free.
     """
-    n = len(nodes)
-    count, label = components(n, elements) if len(elements) else (n, np.arange(n))
-    is_prescribed = np.zeros(3 * n, dtype=bool)
-    is_prescribed[prescribed] = True
-    for c in range(count):
-        members = np.flatnonzero(label == c)
-        pts = nodes[members]
-        modes = rigid_body_modes(pts)
-        local = is_prescribed[(3 * members[:, None] + np.arange(3)).ravel()]
-        restricted = modes[local]
-        scale = max(float(np.ptp(pts, axis=0).max()), 1.0)
-        restricted = restricted * np.array([1.0, 1.0, 1.0 / scale])
-        if restricted.shape[0] == 0:
-            rank, free_motion = 0, np.eye(3)
-        else:
-            _, sv, vt = np.linalg.svd(restricted, full_matrices=True)
-            rank = int((sv > 1e-10 * max(sv.max(), 1e-300)).sum())
-            free_motion = vt[rank:]
-        if rank < 3:
-            what = []
-            for vec in free_motion:
-                terms = [f"{abs(x):.2g} {name}" for x, name in
-                         zip(vec, ("x-translation", "y-translation", "rotation")) if abs(x) > 1e-6]
-                what.append(" + ".join(terms))
-            where = "the whole lattice" if count == 1 else f"a group of {len(members)} particles (nodes {_show(members)})"
-            raise UnderConstrainedError(
-                f"under-constrained: {where} can still move rigidly ({'; '.join(what)}); "
-                f"its prescribed dofs ({int(local.sum())}) suppress only {rank} of 3 rigid-body modes. "
-                "Prescribe more dofs, e.g. " + ", ".join(f"{DOF_NAMES[k]} of node {members[0]}" for k in range(3)
-                                                        if not local[k]))
+    n_groups = components(len(nodes), elements)[0] if len(elements) else len(nodes)
+    for members, rank, free_motion, local in underconstrained_groups(nodes, elements, prescribed):
+        what = []
+        for vec in free_motion:
+            terms = [f"{abs(x):.2g} {name}" for x, name in
+                     zip(vec, ("x-translation", "y-translation", "rotation")) if abs(x) > 1e-6]
+            what.append(" + ".join(terms))
+        where = "the whole lattice" if n_groups == 1 else f"a group of {len(members)} particles (nodes {_show(members)})"
+        raise UnderConstrainedError(
+            f"under-constrained: {where} can still move rigidly ({'; '.join(what)}); "
+            f"its prescribed dofs ({int(local.sum())}) suppress only {rank} of 3 rigid-body modes. "
+            "Prescribe more dofs, e.g. " + ", ".join(f"{DOF_NAMES[k]} of node {members[0]}" for k in range(3)
+                                                    if not local[k]))

@@ -21,8 +21,8 @@ from typing import Iterator
 import numpy as np
 
 from latticefrac import elements, static
-from latticefrac.checks import _show, components
-from latticefrac.constraints import Supports, check_rigid_body_suppressed, validate_supports
+from latticefrac.checks import _show
+from latticefrac.constraints import Supports, check_rigid_body_suppressed, underconstrained_groups, validate_supports
 from latticefrac.dofs import rigid_body_modes
 from latticefrac.errors import InputError, LatticeFracError, SolverError
 from latticefrac.lattice import Lattice
@@ -426,10 +426,8 @@ def _step_result(state: _Stepper, step, iterations, factorisations, substeps, co
     detached = 0
     if not active.all():
         lat = problem.lattice
-        count, label = components(lat.n_nodes, lat.elements[active])
-        anchored = np.zeros(count, dtype=bool)
-        anchored[label[state.prescribed // 3]] = True
-        detached = int((~anchored[label]).sum())
+        detached = sum(len(members) for members, *_ in
+                       underconstrained_groups(lat.nodes, lat.elements[active], state.prescribed))
     return StepResult(step, float(state.lam), float(state.load), converged, iterations, factorisations, substeps,
                       state.u.copy(), jump, stress, 1.0 - state.ratio, state.kappa.copy(),
                       int((state.kappa > state.w0).sum()), detached, floor_force, float(state.external_work),

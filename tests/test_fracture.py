@@ -181,3 +181,30 @@ def test_partial_refill_and_solver_reuse_change_nothing():
     assert reference[-1].cracked_gauss_points > 0
     amg = list(fracture.run(problem, solver="amg", tolerance=1e-12))
     assert abs(amg[-1].load - reference[-1].load) <= 1e-6 * abs(reference[-1].load)
+
+
+def test_fully_detached_particle_is_reported_and_the_solve_stays_regular():
+    # the outer particles are pulled apart symmetrically, so both facets of the free middle
+    # particle open alike (exactly: its displacement is zero by symmetry) and it ends up
+    # held by floor-stiffness springs alone
+    nodes = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    facets = np.array([[[0.5, -0.5], [0.5, 0.5]], [[1.5, -0.5], [1.5, 0.5]]])
+    lat = Lattice(nodes, np.array([[0, 1], [1, 2]]), facets)
+    fixed = prescribe([0, 1, 2], 1).merged(prescribe([0, 1, 2], 2))
+    problem = fracture.FractureProblem(lat, ElasticMaterial(E_N, E_S), ExponentialSoftening(F_N, G_F), fixed,
+                                       np.array([0, 6]), np.linspace(0, 0.1, 101)[1:],
+                                       load_pattern=np.array([-1.0, 1.0]))
+    steps = list(fracture.run(problem, solver="superlu"))
+    last = steps[-1]
+    assert all(s.converged for s in steps)
+    assert steps[0].detached_particles == 0 and last.detached_particles == 1
+    assert np.isfinite(last.displacement).all() and abs(last.displacement[3]) < 1e-12
+    assert 0 < last.floor_force < 1e-5 * max(s.load for s in steps)
+
+
+def test_run_stops_once_the_load_has_fallen_below_the_fraction():
+    law = ExponentialSoftening(F_N, G_F)
+    steps = pull_apart(law, np.linspace(0, 0.05, 501)[1:], options=fracture.SecantOptions(stop_fraction=0.05))
+    peak = max(s.load for s in steps)
+    assert steps[-1].load < 0.05 * peak <= steps[-2].load
+    assert len(steps) < 500

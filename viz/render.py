@@ -40,7 +40,8 @@ ALIASES = {"stress": "max_stress"}
 SOURCE = {"damage": "damage", "max_stress": "stress", "displacement": "displacement"}
 LABELS = {"damage": "damage (max over the particle's elements)",
           "max_stress": "max facet normal stress of the particle's elements",
-          "displacement": "displacement magnitude"}
+          "displacement": "displacement magnitude |(u, v)|"}
+BAR_LABELS = {"damage": "damage", "max_stress": "max normal stress", "displacement": "|(u, v)|"}
 CMAPS = {"damage": "YlOrRd", "max_stress": "RdBu_r", "displacement": "viridis"}
 MOVIE_SUFFIXES = (".mp4", ".gif")
 SUFFIXES = (".png",) + MOVIE_SUFFIXES
@@ -288,10 +289,11 @@ class SpecimenView:
         ax.set_ylim(limits[2], limits[3])
         ax.tick_params(labelsize=7)
         ax.set_xlabel(f"x ({run.units.get('length', 'mm')})", fontsize=7)
+        ax.set_ylabel(f"y ({run.units.get('length', 'mm')})", fontsize=7, labelpad=1)
         unit = {"damage": "", "max_stress": f" ({run.units.get('stress', 'MPa')})",
                 "displacement": f" ({run.units.get('length', 'mm')})"}[name]
         self.colorbar = fig.colorbar(self.coll, cax=cax)
-        self.colorbar.set_label(LABELS[name] + unit, fontsize=7)
+        self.colorbar.set_label(BAR_LABELS[name] + unit, fontsize=7)
         self.colorbar.ax.tick_params(labelsize=7)
         self.ax = ax
 
@@ -309,11 +311,11 @@ class SpecimenView:
 
 def _title(run, k: int, field_step: int, name: str, deformed: bool, scale: float, every) -> str:
     u = run.units.get("length", "mm")
-    top = (f"step {int(run.step[k])} ({k + 1} of {run.n_steps}): imposed displacement "
+    top = (f"step {int(run.step[k])} of {int(run.step[-1])}: imposed displacement "
            f"{run.imposed_displacement[k]:.4g} {u}, load {run.load[k]:.4g} {run.units.get('load', 'N')}")
     if not bool(run.converged[k]):
         top += "  NOT CONVERGED"
-    bottom = name.replace("_", " ") + (f", deformed x{scale:.3g}" if deformed else "")
+    bottom = LABELS[name] + (f", deformed x{scale:.3g}" if deformed else "")
     if field_step != k:
         bottom += (f"; fields of step {int(run.step[field_step])}"
                    + (f" (recorded every {_ordinal(every)} step)" if every and every > 1 else " (latest recorded)"))
@@ -343,10 +345,10 @@ def _layout(plt, limits, curve: bool, dpi: float, height: float | None = None):
     right, placed by hand (no tight or constrained layout: one draw per frame)."""
     long_side = height or (4.6 if curve else 5.5)
     w, h = _specimen_box(limits, long_side)
-    left, bottom, top = 0.65, 0.5, 0.65
-    gap, cbw, cbr = 0.12, 0.14, 0.75
+    left, bottom, top = 0.6, 0.45, 0.5
+    gap, cbw, cbr = 0.12, 0.14, 0.65
     curve_w = 4.2 if curve else 0.0
-    fig_w = left + w + gap + cbw + cbr + (curve_w + 0.3 if curve else 0.0)
+    fig_w = left + w + gap + cbw + cbr + (curve_w + 0.5 if curve else 0.0)
     fig_h = bottom + max(h, 2.5 if curve else 0.0) + top
     # whole pixels, even for video encoders
     fig_w = 2 * np.ceil(fig_w * dpi / 2) / dpi
@@ -357,7 +359,7 @@ def _layout(plt, limits, curve: bool, dpi: float, height: float | None = None):
     cax = fig.add_axes([(left + w + gap) / fig_w, y0 / fig_h, cbw / fig_w, h / fig_h])
     cv = None
     if curve:
-        x = left + w + gap + cbw + cbr + 0.25
+        x = left + w + gap + cbw + cbr + 0.45
         ch = min(max(h, 2.5), 3.6)
         cv = fig.add_axes([x / fig_w, (bottom + 0.5 * (fig_h - bottom - top - ch)) / fig_h,
                            (curve_w - 0.2) / fig_w, ch / fig_h])
@@ -623,8 +625,15 @@ def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bo
         marker = _draw_curve(cv, run) if cv is not None else None
         if cv is not None:
             cv.set_title("load-displacement", fontsize=8)
-        fig.canvas.draw()
-        size = fig.canvas.get_width_height()
+        # Blitting without a window: everything that does not change (axes, ticks, colour bar,
+        # the curve) is drawn once; each frame restores it and draws only the changing artists.
+        moving = [(ax, view.coll), (ax, view.lines), (fig, title)] + ([(cv, marker)] if marker is not None else [])
+        for _, artist in moving:
+            artist.set_animated(True)
+        canvas = fig.canvas
+        canvas.draw()
+        background = canvas.copy_from_bbox(fig.bbox)
+        size = canvas.get_width_height()
         sink = _FFmpegSink(exe, path, size, fps, codec) if suffix == ".mp4" else _GifSink(path, fps)
         for k in frames:
             t0 = time.perf_counter()
@@ -632,8 +641,10 @@ def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bo
             title.set_text(_title(run, k, k, name, deformed, scale, every))
             if marker is not None:
                 marker.set_data([run.imposed_displacement[k]], [run.load[k]])
-            fig.canvas.draw()
-            rgba = np.asarray(fig.canvas.buffer_rgba())
+            canvas.restore_region(background)
+            for owner, artist in moving:
+                owner.draw_artist(artist)
+            rgba = np.asarray(canvas.buffer_rgba())
             draw += time.perf_counter() - t0
             sink.add(rgba)
         sink.close()
