@@ -54,9 +54,9 @@ class SecantOptions:
     all, and a cracked state is an equilibrium too; plain iterations let them close again.
     """
 
-    residual_tolerance: float = 1e-4
+    residual_tolerance: float = 1e-3
     max_iterations: int = 300
-    max_new_cracks: int = 20
+    max_new_cracks: int = 0
     max_onset_cuts: int = 12
     max_cuts: int = 5
     residual_ratio: float = 1e-9

@@ -82,19 +82,34 @@ SINGLE_THREAD_BLAS_BELOW = 200_000
 
 
 class CholmodSolver:
-    """``reuse_analysis=False`` redoes the fill-reducing analysis at every update (only to
-    measure what the reuse saves)."""
+    """Supernodal Cholesky.
 
-    def __init__(self, reuse_analysis: bool = True):
+    ``reuse_factor``: after a matrix update, first try CG preconditioned with the last factor
+    (exact for the matrix it was made from, close for one where a few facets softened) and
+    refactorise only when CG needs more than ``max_reuse_iterations`` iterations to reach the
+    relative residual ``tolerance``. Between secant iterations few moduli change, so most
+    solves cost a few triangular solves instead of a factorisation (../shared/docs/solvers.md:
+    7 CG iterations after 10 softened members at 1M nodes, 4x cheaper than refactorising).
+    ``reuse_analysis=False`` redoes the fill-reducing analysis at every factorisation (only to
+    measure what its reuse saves).
+    """
+
+    def __init__(self, reuse_analysis: bool = True, reuse_factor: bool = True, max_reuse_iterations: int = 25,
+                 tolerance: float = 1e-10):
         from sksparse import cholmod
 
         from threadpoolctl import ThreadpoolController
 
         self._cholmod = cholmod
         self._factor = None
+        self._matrix = None
+        self._stale = False
         self._threadpools = ThreadpoolController()  # one library scan; limits are cheap after it
         self.reuse_analysis = reuse_analysis
-        self.stats = SolverStats("cholmod")
+        self.reuse_factor = reuse_factor
+        self.max_reuse_iterations = max_reuse_iterations
+        self.tolerance = tolerance
+        self.stats = SolverStats("cholmod", extra={"reused_factor_solves": 0})
 
     def _blas_limit(self, n):
         if n < SINGLE_THREAD_BLAS_BELOW:
@@ -106,6 +121,14 @@ class CholmodSolver:
         return self.stats.name
 
     def update(self, matrix: sp.csr_matrix) -> None:
+        self._matrix = matrix
+        if self._factor is None or not self.reuse_factor:
+            self._refactor()
+        else:
+            self._stale = True
+
+    def _refactor(self) -> None:
+        matrix = self._matrix
         # the matrix is symmetric: its CSR arrays read as CSC are the same matrix
         csc = sp.csc_matrix((matrix.data, matrix.indices, matrix.indptr), shape=matrix.shape)
         with warnings.catch_warnings(), self._blas_limit(matrix.shape[0]):
@@ -121,15 +144,40 @@ class CholmodSolver:
             except (self._cholmod.CholmodNotPositiveDefiniteError, self._cholmod.CholmodWarning) as exc:
                 raise SolverError(f"the stiffness matrix is not positive definite ({exc}); "
                                   "a mechanism or a floating part remains") from None
+        self._stale = False
         self.stats.factorisations += 1
         self.stats.factor_seconds += time.perf_counter() - t0
 
     def solve(self, rhs: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         t0 = time.perf_counter()
         with self._blas_limit(len(rhs)):
-            x = self._factor(rhs)
+            x = self._preconditioned(rhs, x0) if self._stale else None
+            if x is None:
+                if self._stale:
+                    self._refactor()
+                x = self._factor(rhs)
         self.stats.solves += 1
         self.stats.solve_seconds += time.perf_counter() - t0
+        return x
+
+    def _preconditioned(self, rhs, x0):
+        """CG on the current matrix preconditioned by the last factor; None if too slow."""
+        if not np.any(rhs):
+            return np.zeros_like(rhs)
+        n = len(rhs)
+        factor = self._factor
+        preconditioner = spla.LinearOperator((n, n), matvec=lambda v: factor(v), dtype=np.float64)
+        count = [0]
+
+        def tick(_):
+            count[0] += 1
+
+        x, info = spla.cg(self._matrix, rhs, x0=factor(rhs) if x0 is None else x0, rtol=self.tolerance,
+                          maxiter=self.max_reuse_iterations, M=preconditioner, callback=tick)
+        self.stats.iterations += count[0]
+        if info != 0 or not np.isfinite(x).all():
+            return None
+        self.stats.extra["reused_factor_solves"] += 1
         return x
 
 
@@ -224,9 +272,11 @@ def make_solver(kind, n_free: int, near_nullspace: np.ndarray | None = None, **o
         if not cholmod_available():
             raise InputError("solver 'cholmod' needs scikit-sparse (pip install 'latticefrac[cholmod]', "
                              "with Debian's libsuitesparse-dev installed)")
-        return CholmodSolver(**{k: v for k, v in options.items() if k == "reuse_analysis"})
+        return CholmodSolver(**{k: v for k, v in options.items()
+                                if k in ("reuse_analysis", "reuse_factor", "max_reuse_iterations", "tolerance")})
     if kind is SolverKind.SUPERLU:
         return SuperLUSolver()
     if near_nullspace is None:
         raise InputError("solver 'amg' needs the rigid-body modes as near-nullspace")
-    return AMGSolver(near_nullspace, **{k: v for k, v in options.items() if k != "reuse_analysis"})
+    return AMGSolver(near_nullspace, **{k: v for k, v in options.items()
+                                        if k not in ("reuse_analysis", "reuse_factor", "max_reuse_iterations")})

@@ -182,17 +182,23 @@ def test_interrupted_run_leaves_a_valid_series(tmp_path):
     assert read_vtu_step(writer.step_path(4)).field["step"] == 4
 
 
-def test_a_step_without_cracks_has_no_line_cells(run, tmp_path):
+def test_no_damage_no_line_cells_any_damage_one_line(run, tmp_path):
     intact = dataclasses.replace(run.steps[0], damage=np.zeros_like(run.steps[0].damage), cracked_gauss_points=0)
     writer = VtuWriter(tmp_path / "new" / "folder")
     writer.start(run.problem, {})
     writer.step(intact)
-    writer.finish({"steps": 1, "interrupted": False})
+    barely = intact.damage.copy()
+    barely[5, 1] = 1e-12  # any damage > 0 makes a crack line
+    writer.step(dataclasses.replace(intact, step=1, damage=barely))
+    writer.finish({"steps": 2, "interrupted": False})
     got = read_vtu_step(writer.step_path(0))
     assert len(got.cracks["element_id"]) == 0 and got.cracks["points"].shape == (0, 2, 2)
     assert not got.particle["damage"].any()
     assert {b.type for b in meshio.read(writer.step_path(0)).cells} == {"polygon"}
-    assert pvd_entries(writer.pvd_path) == [(0, "step_00000.vtu")]
+    one = read_vtu_step(writer.step_path(1))
+    assert one.cracks["element_id"].tolist() == [5] and one.cracks["damage"].tolist() == [1e-12]
+    assert sorted(np.flatnonzero(one.particle["damage"])) == sorted(run.problem.lattice.elements[5])
+    assert pvd_entries(writer.pvd_path) == [(0, "step_00000.vtu"), (1, "step_00001.vtu")]
 
 
 @pytest.mark.parametrize("kwargs, field", [

@@ -133,7 +133,7 @@ def _record_every(run, name: str) -> int | None:
     have = [i for i, v in enumerate(values) if v is not None]
     if len(have) < 2:
         return None
-    return int(np.min(np.diff(have)))
+    return int(np.bincount(np.diff(have)).argmax())  # the usual gap (the last step is always kept)
 
 
 # ---------------------------------------------------------------- geometry, precomputed once
@@ -275,9 +275,12 @@ class SpecimenView:
         self.run, self.geo, self.name = run, geo, name
         self.deformed, self.scale, self.cracks = deformed, scale, cracks
         outlines = geo.n <= OUTLINE_LIMIT if outlines is None else bool(outlines)
-        self.coll = PolyCollection(geo.poly, closed=True, cmap=cmap or CMAPS[name], norm=norm,
-                                   edgecolors=(0, 0, 0, 0.3) if outlines else "face",
-                                   linewidths=0.3 if outlines else 0.2)
+        if outlines:
+            style = {"edgecolors": (0, 0, 0, 0.3), "linewidths": 0.3}
+        else:  # fill only, not antialiased: adjacent particles tile without hairline seams, and
+            # no stroking of 10k outlines (about half the Agg time of a frame)
+            style = {"edgecolors": "none", "linewidths": 0.0, "antialiaseds": False}
+        self.coll = PolyCollection(geo.poly, closed=True, cmap=cmap or CMAPS[name], norm=norm, **style)
         self.coll.set_array(np.zeros(geo.n))
         ax.add_collection(self.coll)
         particle_px = ax.get_position().width * fig.get_figwidth() * fig.dpi / max(geo.n, 1) ** 0.5

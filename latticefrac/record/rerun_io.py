@@ -92,6 +92,7 @@ def _strips(points: np.ndarray, offsets: np.ndarray) -> pa.Array:
 
 def _segments(ends: np.ndarray) -> pa.Array:
     """(s, 2, 2) segment end points as s two-point strips."""
+    ends = np.asarray(ends).reshape(-1, 2, 2)
     return _strips(ends.reshape(-1, 2), np.arange(0, 2 * len(ends) + 1, 2))
 
 

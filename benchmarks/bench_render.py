@@ -1,0 +1,159 @@
+"""Speed of the headless viewer (viz.render) at about 10k particles.
+
+    .venv/bin/python benchmarks/bench_render.py [--particles 10000] [--frames 20] [--repeat 3] [--out DIR]
+
+A random Voronoi lattice of about --particles particles (a square, min_distance 1 mm, seed 1,
+sized as in bench_core.py) and a synthetic recording of --frames steps: the
+upper half moving up with a crack opening across mid-height, damage spreading along it, the
+stress falling behind it, a lateral contraction, small random rotations. What is timed:
+
+- per frame of a movie (render_movie: field values from the raw arrays, PolyCollection colours,
+  for "deformed" also the moved outlines, cracks, title, marker, the blitted Agg draw), colours
+  only and deformed, min / median of --repeat movies, the encoding apart;
+- one PNG of a step (render_step: a fresh figure, full draw and PNG write);
+- movie encoding: GIF through Pillow, and MP4 through ffmpeg when an encoder is found (Debian
+  ffmpeg on PATH or the imageio-ffmpeg package).
+
+Prints a markdown table (and writes the movies and PNGs to --out, a temporary folder by default).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from latticefrac import generate  # noqa: E402
+from latticefrac.record import RecordedRun  # noqa: E402
+from viz import render as R  # noqa: E402
+
+
+def side_for(particles: float) -> float:
+    """Square side (mm) giving about ``particles`` nodes at min_distance 1 (n ~ 0.615 W^2 + 2.3 W)."""
+    a, c = 0.615, 2.3
+    return float((-c + np.sqrt(c * c + 4 * a * particles)) / (2 * a))
+
+
+def synthetic_run(side: float, min_distance: float, frames: int, seed: int = 1) -> RecordedRun:
+    lat = generate.voronoi_lattice(generate.rectangle(side, side), min_distance, seed=seed)
+    rng = np.random.default_rng(seed)
+    nodes, elements, facets = lat.nodes, lat.elements, lat.facets
+    n, m, g = len(nodes), len(elements), 2
+    mid = 0.5 * (facets[:, 0] + facets[:, 1])
+    crack_y = 0.5 * side + 0.05 * side * np.sin(2 * np.pi * mid[:, 0] / side)
+    dist = np.abs(mid[:, 1] - crack_y)
+    final = 0.02 * side / 100.0
+    imposed = final * np.arange(1, frames + 1) / frames
+    load = np.concatenate([np.linspace(0, 1, frames // 3 + 2)[1:], np.exp(-np.linspace(0, 3, frames))])[:frames]
+    load = 25.0 * side / 100.0 * load
+    above = nodes[:, 1] > 0.5 * side + 0.05 * side * np.sin(2 * np.pi * nodes[:, 0] / side)
+    damage, stress, disp = [], [], []
+    for k in range(frames):
+        t = (k + 1) / frames
+        front = t * side  # the crack runs from the left edge to the right
+        d = np.where((dist < min_distance) & (mid[:, 0] < front), np.clip(t * 1.5, 0, 1), 0.0)
+        d = np.repeat(d[:, None], g, axis=1) * (0.9 + 0.1 * rng.random((m, g)))
+        s = np.empty((m, g, 2))
+        s[..., 0] = (1.0 - d) * (0.5 + 0.5 * rng.random((m, g)))
+        s[..., 1] = 0.1 * rng.standard_normal((m, g))
+        u = np.zeros((n, 3))
+        u[:, 1] = imposed[k] * np.where(above, 1.0, 0.3 * nodes[:, 1] / side)
+        u[:, 0] = -0.2 * imposed[k] * (nodes[:, 0] / side - 0.5) + 0.002 * imposed[k] * rng.standard_normal(n)
+        u[:, 2] = 0.001 * imposed[k] / min_distance * rng.standard_normal(n)
+        damage.append(d.astype(np.float32))
+        stress.append(s.astype(np.float32))
+        disp.append(u.astype(np.float32))
+    p = lat.particles
+    return RecordedRun(
+        "synthetic", {"side": side, "min_distance": min_distance}, {"length": "mm", "load": "N", "stress": "MPa"},
+        "none", g, nodes, elements, facets, p.vertices, p.offsets, np.arange(frames), imposed, load,
+        np.ones(frames, np.int64), np.ones(frames, bool), np.array([(x > 0).sum() for x in damage]),
+        [""] * frames, {"damage": damage, "stress": stress, "displacement": disp})
+
+
+def stats(values):
+    return min(values), statistics.median(values)
+
+
+def fmt_ms(pair):
+    return f"{1e3 * pair[0]:.0f} / {1e3 * pair[1]:.0f} ms"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--particles", type=float, default=10000)
+    ap.add_argument("--frames", type=int, default=20)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    out = args.out or Path(tempfile.mkdtemp(prefix="bench_render_"))
+    out.mkdir(parents=True, exist_ok=True)
+
+    t0 = time.perf_counter()
+    run = synthetic_run(side_for(args.particles), 1.0, args.frames)
+    t_run = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    geo = R.Geometry(run)
+    t_geo = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(10):
+        geo.values(run, "damage", args.frames - 1)
+    t_val = (time.perf_counter() - t0) / 10
+    print(f"# {geo.n} particles, {len(run.elements)} elements, {args.frames} steps; lattice + synthetic fields "
+          f"{t_run:.1f} s; Geometry precompute {1e3 * t_geo:.0f} ms; damage per particle (reduceat) "
+          f"{1e3 * t_val:.2f} ms", flush=True)
+
+    import matplotlib
+    import PIL
+
+    R.render_movie(run, out / "warmup.gif", stride=max(1, args.frames // 2))  # imports, fonts
+    rows = []
+    for label, opts in (("colours only", {}), ("deformed", {"deformed": True})):
+        frame, enc, size = [], [], 0
+        for _ in range(args.repeat):
+            r = R.render_movie(run, out / f"movie_{'def' if opts else 'col'}.gif", fps=10, **opts)
+            frame.append(r.draw_seconds / r.frames)
+            enc.append(r.encode_seconds)
+            size = r.path.stat().st_size
+        rows.append((f"movie frame, {label}", f"{r.frames} x {r.image_size[0]}x{r.image_size[1]}", fmt_ms(stats(frame)),
+                     f"GIF (Pillow) {stats(enc)[1]:.2f} s = {1e3 * stats(enc)[1] / r.frames:.0f} ms/frame, "
+                     f"{size / 1e6:.1f} MB"))
+        if R.find_ffmpeg():
+            enc4, frame4 = [], []
+            for _ in range(args.repeat):
+                r4 = R.render_movie(run, out / f"movie_{'def' if opts else 'col'}.mp4", fps=10, **opts)
+                frame4.append(r4.draw_seconds / r4.frames)
+                enc4.append(r4.encode_seconds)
+            rows.append((f"movie frame, {label}, MP4", f"{r4.frames} x {r4.image_size[0]}x{r4.image_size[1]}",
+                         fmt_ms(stats(frame4)), f"MP4 (ffmpeg) {stats(enc4)[1]:.2f} s = "
+                         f"{1e3 * stats(enc4)[1] / r4.frames:.0f} ms/frame, {r4.path.stat().st_size / 1e6:.2f} MB"))
+    for label, opts in (("colours only", {}), ("deformed", {"deformed": True})):
+        times = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            r = R.render_step(run, out / f"step_{'def' if opts else 'col'}.png", **opts)
+            times.append(time.perf_counter() - t0)
+        rows.append((f"PNG of one step, {label}", f"{r.image_size[0]}x{r.image_size[1]}", fmt_ms(stats(times)),
+                     f"{r.path.stat().st_size / 1e6:.2f} MB"))
+    print(f"\nMachine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; Python "
+          f"{platform.python_version()}, numpy {np.__version__}, matplotlib {matplotlib.__version__}, "
+          f"Pillow {PIL.__version__}; ffmpeg: {R.find_ffmpeg() or 'none found (MP4 not measured)'}; "
+          f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; {args.repeat} runs (min / median)\n")
+    print("| what | frames x pixels | time (min / median) | encoding / file |")
+    print("|---|---|---|---|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    print(f"\nFiles in {out}")
+
+
+if __name__ == "__main__":
+    main()
