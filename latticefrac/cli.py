@@ -48,6 +48,10 @@ def load_scene_file(path: Path) -> tuple[str, dict]:
     if "scene" not in data:
         raise InputError(f"scene file {path} has no 'scene = \"...\"' key naming a built-in scene")
     name = data.pop("scene")
+    # file paths in a scene file are relative to the file
+    for key in ("mesh",):
+        if isinstance(data.get(key), str) and not Path(data[key]).is_absolute():
+            data[key] = str(path.parent / data[key])
     return str(name), data
 
 

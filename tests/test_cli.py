@@ -19,7 +19,7 @@ def test_scenes_lists_every_scene_with_one_line(capsys):
     assert main(["scenes"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert [line.split()[0] for line in lines] == ["table1", "uniaxial", "beam", "tension-fracture",
-                                                   "double-edge-notched", "direct-tension"]
+                                                   "double-edge-notched", "direct-tension", "mesh-fracture"]
 
 
 def test_run_table1_json_to_stdout(capsys):
@@ -89,3 +89,18 @@ def test_readme_quick_start_main_job_runs(tmp_path):
     assert outputs
     for name in outputs:
         assert (tmp_path / name).stat().st_size > 0
+
+
+def test_user_scene_from_gmsh_physical_groups(tmp_path):
+    import shutil
+
+    shutil.copy(ROOT / "tests" / "fixtures" / "plate.msh", tmp_path / "plate.msh")
+    scene = tmp_path / "plate.toml"
+    scene.write_text('scene = "mesh-fracture"\nmesh = "plate.msh"\nfixed = "bottom"\nloaded = "top"\n'
+                     'final_displacement = 0.0004\nsteps = 20\n')
+    out = tmp_path / "plate.json"
+    assert main(["run", str(scene), "--json", str(out), "-q"]) == 0
+    summary = json.loads(out.read_text())
+    assert summary["all_converged"] and summary["steps"] == 20
+    assert summary["peak_load"] > 0 and summary["cracked_gauss_points"] > 0
+    assert main(["run", str(scene), "--set", "loaded=nosuchgroup", "-q"]) == 2

@@ -205,9 +205,10 @@ class Geometry:
         out[..., 1] += d[:, 1, None] + th * self.rel[..., 0]
         return out
 
-    def cracked(self, run, k: int) -> np.ndarray:
+    def cracked(self, run, k: int, threshold: float = 0.0) -> np.ndarray:
+        """(m,) facets with damage > threshold at any Gauss point."""
         d = np.asarray(run.field_at("damage", k))
-        return (d > 0).any(axis=1) if d.ndim == 2 else d > 0
+        return (d > threshold).any(axis=1) if d.ndim == 2 else d > threshold
 
     def crack_segments(self, mask: np.ndarray, disp=None, scale: float = 0.0) -> np.ndarray:
         """(c, 2, 2) cracked facets; deformed: each end point moved by the mean of the rigid
@@ -269,11 +270,11 @@ class SpecimenView:
     ``show(k)`` updates colours (and outlines when deformed) for step k without new artists."""
 
     def __init__(self, fig, ax, cax, run, geo: Geometry, name: str, norm, cmap=None, deformed=False,
-                 scale=1.0, cracks=True, outlines=None, limits=None):
+                 scale=1.0, cracks=True, outlines=None, limits=None, crack_damage=0.0):
         from matplotlib.collections import LineCollection, PolyCollection
 
         self.run, self.geo, self.name = run, geo, name
-        self.deformed, self.scale, self.cracks = deformed, scale, cracks
+        self.deformed, self.scale, self.cracks, self.crack_damage = deformed, scale, cracks, float(crack_damage)
         outlines = geo.n <= OUTLINE_LIMIT if outlines is None else bool(outlines)
         if outlines:
             style = {"edgecolors": (0, 0, 0, 0.3), "linewidths": 0.3}
@@ -307,7 +308,8 @@ class SpecimenView:
         if self.deformed:
             self.coll.set_verts(geo.deformed(disp, self.scale))
         if self.cracks and _has(run, "damage", field_step):
-            self.lines.set_segments(geo.crack_segments(geo.cracked(run, field_step), disp, self.scale))
+            self.lines.set_segments(geo.crack_segments(geo.cracked(run, field_step, self.crack_damage), disp,
+                                                      self.scale))
         else:
             self.lines.set_segments(np.zeros((0, 2, 2)))
 
@@ -420,13 +422,15 @@ def render_curve(run, path, marker_step=None, dpi: float = 120) -> Rendered:
 
 # ----------------------------------------------------------------------------------- one step
 def render_step(run, path, step=-1, field: str = "damage", deformed: bool = False, exaggeration=None,
-                cracks: bool = True, curve: bool = False, outlines=None, cmap=None, clim=None,
-                dpi: float = 150) -> Rendered:
+                cracks: bool = True, crack_damage: float = 0.0, curve: bool = False, outlines=None, cmap=None,
+                clim=None, dpi: float = 150) -> Rendered:
     """One step as a PNG (Fig. 18): particles coloured by ``field`` (damage / max_stress /
     displacement), optionally ``deformed`` (rigid particle motions times ``exaggeration``, by
     default the largest displacement drawn as 5 % of the specimen size), cracked facets (any
     Gauss point with damage > 0) as dark segments, colour bar, title with step, imposed
-    displacement and load. ``curve=True`` puts the load-displacement curve beside it.
+    displacement and load (``crack_damage``: draw only facets damaged beyond it, e.g. 0.5 for
+    open cracks). ``curve=True`` puts the load-displacement curve beside it. ``outlines``:
+    thin particle outlines (default: up to 3000 particles); ``cmap``, ``clim`` (low, high).
     ``step`` indexes the recorded steps (-1: the last); if it has no raw fields, the latest
     earlier step that has them is drawn and the title says so."""
     _check_run(run)
@@ -454,7 +458,7 @@ def render_step(run, path, step=-1, field: str = "damage", deformed: bool = Fals
     fig, ax, cax, cv = _layout(plt, limits, curve, dpi)
     try:
         view = SpecimenView(fig, ax, cax, run, geo, name, _norm(name, [values], clim), cmap, deformed, scale,
-                            cracks, outlines, limits)
+                            cracks, outlines, limits, crack_damage)
         view.show(k, j)
         every = _record_every(run, SOURCE[name])
         fig.suptitle(_title(run, k, j, name, deformed, scale, every), fontsize=8, y=0.995, va="top")
@@ -580,8 +584,8 @@ def movie_steps(run, names, stride: int = 1, upto: int | None = None) -> list:
 
 
 def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bool = False, exaggeration=None,
-                 cracks: bool = True, curve: bool = True, stride: int = 1, step=None, outlines=None, cmap=None,
-                 clim=None, dpi: float = 100, codec: str = "libx264") -> Rendered:
+                 cracks: bool = True, crack_damage: float = 0.0, curve: bool = True, stride: int = 1, step=None,
+                 outlines=None, cmap=None, clim=None, dpi: float = 100, codec: str = "libx264") -> Rendered:
     """The whole run as ``.mp4`` (ffmpeg: Debian's on PATH or the optional ``imageio_ffmpeg``
     package; InputError if neither) or ``.gif`` (Pillow): one frame per step that has the raw
     fields (every ``stride``-th, up to step index ``step`` if given), the specimen beside the
@@ -623,7 +627,8 @@ def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bo
     sink = None
     draw = 0.0
     try:
-        view = SpecimenView(fig, ax, cax, run, geo, name, norm, cmap, deformed, scale, cracks, outlines, limits)
+        view = SpecimenView(fig, ax, cax, run, geo, name, norm, cmap, deformed, scale, cracks, outlines, limits,
+                            crack_damage)
         title = fig.suptitle("", fontsize=8, y=0.995, va="top")
         marker = _draw_curve(cv, run) if cv is not None else None
         if cv is not None:

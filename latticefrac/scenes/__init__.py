@@ -30,7 +30,7 @@ def registry() -> dict[str, Scene]:
     from latticefrac.scenes import elastic, fracture
 
     scenes = [elastic.TABLE1, elastic.UNIAXIAL, elastic.BEAM, fracture.TENSION, fracture.DOUBLE_EDGE_NOTCHED,
-              fracture.DIRECT_TENSION]
+              fracture.DIRECT_TENSION, fracture.MESH]
     return {s.name: s for s in scenes}
 
 

@@ -289,3 +289,59 @@ class DirectTensionParams(PanelParams):
 
 DIRECT_TENSION = Scene("direct-tension", "The OOFEM comparison: 100 mm Voronoi panel in direct tension, "
                        "2 mm spacing, 100 steps to 0.1 mm", DirectTensionParams, run_panel, records=True)
+
+
+# ------------------------------------------------------------------- user meshes (gmsh .msh)
+@dataclass(frozen=True)
+class MeshParams:
+    mesh: str = param("", "path of a triangle/quad mesh meshio reads (gmsh .msh); particles are its dual cells")
+    fixed: str = param("bottom", "node set held (gmsh physical line name, or bottom/top/left/right)")
+    loaded: str = param("top", "node set moved by the imposed displacement")
+    direction: str = param("y", "direction of the imposed displacement", choices=("x", "y"))
+    hold_loaded_sideways: bool = param(True, "hold the loaded set in the other direction as well")
+    normal_modulus: float = param(25000.0, "E_n, MPa")
+    shear_modulus: float = param(20000.0, "E_s, MPa")
+    tensile_strength: float = param(1.0, "f_n, MPa")
+    fracture_energy: float = param(0.003, "G_f, N/mm")
+    law: str = param("exponential", "softening law")
+    opening: str = param("total", "w of the law", choices=("total", "from-onset"))
+    final_displacement: float = param(0.01, "imposed displacement at the last step, mm")
+    steps: int = param(100, "uniform load steps")
+    extend_boundary: bool = param(False, "extend boundary facets (Fig. 11)")
+    gauss_points: int = param(2, "Gauss points per facet", choices=(1, 2, 3))
+    thickness: float = param(1.0, "out-of-plane thickness, mm")
+    solver: str = param("auto", "linear solver", choices=SOLVERS)
+
+    def __post_init__(self):
+        if not self.mesh:
+            raise InputError("parameter 'mesh' is required: the path of a .msh (or any mesh meshio reads)")
+        check_positive(self, "normal_modulus", "tensile_strength", "fracture_energy", "final_displacement",
+                       "steps", "thickness")
+        _check_law(self)
+
+
+def mesh_problem(p: MeshParams):
+    lat = generate.mesh_dual_lattice(p.mesh, thickness=p.thickness, extend_boundary=p.extend_boundary)
+    fixed_nodes, loaded_nodes = lat.node_set(p.fixed), lat.node_set(p.loaded)
+    axis = 1 if p.direction == "y" else 0
+    fixed = prescribe(fixed_nodes, 0).merged(prescribe(fixed_nodes, 1))
+    if p.hold_loaded_sideways:
+        fixed = fixed.merged(prescribe(loaded_nodes, 1 - axis))
+    law = make_law(p.law, p.tensile_strength, p.fracture_energy, p.opening)
+    return fracture.FractureProblem(lat, ElasticMaterial(p.normal_modulus, p.shear_modulus), law, fixed,
+                                    3 * loaded_nodes + axis, fracture.uniform_targets(p.final_displacement, p.steps),
+                                    p.gauss_points)
+
+
+def run_mesh(p: MeshParams, progress=None, observers=()) -> SceneResult:
+    try:
+        problem = mesh_problem(p)
+    except KeyError as exc:
+        raise InputError(str(exc).strip('"')) from None
+    steps, stats, wall = execute(problem, p.solver, progress, observers, {"scene": "mesh-fracture", "parameters": as_dict(p)})
+    return SceneResult(summarize(problem, steps, wall, _solver_stats(steps, stats, p.solver)),
+                       {"steps": steps, "problem": problem})
+
+
+MESH = Scene("mesh-fracture", "your mesh (gmsh .msh with physical groups): its dual cells pulled apart between "
+             "two named node sets", MeshParams, run_mesh, records=True)
