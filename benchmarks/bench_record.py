@@ -1,17 +1,19 @@
 """Recording benchmark: size and logging time per step of ``RerunRecorder`` against the solver.
 
-    .venv/bin/python benchmarks/bench_record.py [--size 100] [--min-distance 1] [--steps 20]
+    .venv/bin/python benchmarks/bench_record.py [--size 100] [--min-distance 0.8] [--steps 20]
         [--final 0.02] [--out DIR] [--keep]
 
 One double-edge-notched panel (size x size mm, Voronoi nodes min_distance apart: about 10k
-particles at the defaults) runs ``--steps`` uniform steps to ``--final`` mm with the default
-recorder attached (all raw fields every step, damage colours): that gives the solver's time per
-step and the recorder's in-run cost. The finished steps are then replayed, without the solver,
-into recorders with other options. Per configuration: the time of start() (static data and the
-blueprint), the file size after start(), the file growth per step (after each step's flush;
-LZ4 is always on), the time of step() (building the Arrow arrays, logging, flushing) and of
-finish(), and the read-back time of read_rrd. Prints a table; writes nothing into the
-repository (the .rrd files go to a temporary folder unless --out is given).
+particles at the defaults, 6.4k at min_distance 1) runs ``--steps`` uniform steps to
+``--final`` mm with the default recorder attached (all raw fields every step, damage colours):
+that gives the solver's time per step and the recorder's in-run cost. The finished steps are
+then replayed, without the solver, into recorders with each set of options (the default again,
+too: the in-run figure includes first-call warm-up and competes with the solver's threads).
+Per configuration: the time of start() (static data and the blueprint), the file size after
+start(), the file growth per step (after each step's flush; LZ4 is always on), the time of
+step() (building the Arrow arrays, logging, flushing) and of finish(), and the read-back time
+of read_rrd. Prints a table; writes nothing into the repository (the .rrd files go to a
+temporary folder unless --out is given).
 """
 
 from __future__ import annotations
@@ -69,7 +71,7 @@ def fmt_bytes(b: float) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--size", type=float, default=100.0, help="panel width = height, mm")
-    ap.add_argument("--min-distance", type=float, default=1.0, help="Voronoi node distance, mm")
+    ap.add_argument("--min-distance", type=float, default=0.8, help="Voronoi node distance, mm (0.8: ~10k particles)")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--final", type=float, default=0.02, help="imposed displacement at the last step, mm")
     ap.add_argument("--out", type=Path, default=None, help="folder for the .rrd files (default: a temporary one)")
@@ -110,8 +112,8 @@ def main(argv=None):
     solver_ms = 1e3 * np.array([s.seconds for s in steps])
 
     timed = [first]
-    for i, (name, kw) in enumerate(configs[1:], start=1):
-        rec = Timed(R.RerunRecorder(out / f"c{i}.rrd", **kw))
+    for i, (name, kw) in enumerate(configs):
+        rec = Timed(R.RerunRecorder(out / f"r{i}.rrd", **kw))
         rec.start(problem, info)
         for s in steps:
             rec.step(s)
@@ -133,7 +135,7 @@ def main(argv=None):
             "| log / solver | finish() | read_rrd |")
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
-    for (name, kw), t in zip(configs, timed):
+    for (name, kw), t in zip(configs[:1] + configs, timed):
         per_step = (t.sizes[-1] - t.static_bytes) / n
         ms = 1e3 * np.array(t.step_seconds)
         r0 = time.perf_counter()

@@ -14,7 +14,10 @@ stress falling behind it, a lateral contraction, small random rotations. What is
 - movie encoding: GIF through Pillow, and MP4 through ffmpeg when an encoder is found (Debian
   ffmpeg on PATH or the imageio-ffmpeg package).
 
-Prints a markdown table (and writes the movies and PNGs to --out, a temporary folder by default).
+Wall and CPU time of this process are both given: on a busy machine the wall time grows with the
+load average, the CPU time much less (a frame is single-threaded; the MP4 encoder is another
+process and runs beside the drawing). Prints a markdown table (and writes the movies and PNGs to
+--out, a temporary folder by default).
 """
 
 from __future__ import annotations
@@ -118,38 +121,43 @@ def main(argv=None):
     R.render_movie(run, out / "warmup.gif", stride=max(1, args.frames // 2))  # imports, fonts
     rows = []
     for label, opts in (("colours only", {}), ("deformed", {"deformed": True})):
-        frame, enc, size = [], [], 0
+        frame, cpu, enc, size = [], [], [], 0
         for _ in range(args.repeat):
             r = R.render_movie(run, out / f"movie_{'def' if opts else 'col'}.gif", fps=10, **opts)
             frame.append(r.draw_seconds / r.frames)
+            cpu.append(r.draw_cpu_seconds / r.frames)
             enc.append(r.encode_seconds)
             size = r.path.stat().st_size
         rows.append((f"movie frame, {label}", f"{r.frames} x {r.image_size[0]}x{r.image_size[1]}", fmt_ms(stats(frame)),
+                     fmt_ms(stats(cpu)),
                      f"GIF (Pillow) {stats(enc)[1]:.2f} s = {1e3 * stats(enc)[1] / r.frames:.0f} ms/frame, "
                      f"{size / 1e6:.1f} MB"))
         if R.find_ffmpeg():
-            enc4, frame4 = [], []
+            enc4, frame4, cpu4 = [], [], []
             for _ in range(args.repeat):
                 r4 = R.render_movie(run, out / f"movie_{'def' if opts else 'col'}.mp4", fps=10, **opts)
                 frame4.append(r4.draw_seconds / r4.frames)
+                cpu4.append(r4.draw_cpu_seconds / r4.frames)
                 enc4.append(r4.encode_seconds)
             rows.append((f"movie frame, {label}, MP4", f"{r4.frames} x {r4.image_size[0]}x{r4.image_size[1]}",
-                         fmt_ms(stats(frame4)), f"MP4 (ffmpeg) {stats(enc4)[1]:.2f} s = "
+                         fmt_ms(stats(frame4)), fmt_ms(stats(cpu4)), f"MP4 (ffmpeg) {stats(enc4)[1]:.2f} s = "
                          f"{1e3 * stats(enc4)[1] / r4.frames:.0f} ms/frame, {r4.path.stat().st_size / 1e6:.2f} MB"))
     for label, opts in (("colours only", {}), ("deformed", {"deformed": True})):
-        times = []
+        times, cpu = [], []
         for _ in range(args.repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             r = R.render_step(run, out / f"step_{'def' if opts else 'col'}.png", **opts)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         rows.append((f"PNG of one step, {label}", f"{r.image_size[0]}x{r.image_size[1]}", fmt_ms(stats(times)),
+                     fmt_ms(stats(cpu)),
                      f"{r.path.stat().st_size / 1e6:.2f} MB"))
     print(f"\nMachine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; Python "
           f"{platform.python_version()}, numpy {np.__version__}, matplotlib {matplotlib.__version__}, "
           f"Pillow {PIL.__version__}; ffmpeg: {R.find_ffmpeg() or 'none found (MP4 not measured)'}; "
           f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; {args.repeat} runs (min / median)\n")
-    print("| what | frames x pixels | time (min / median) | encoding / file |")
-    print("|---|---|---|---|")
+    print("| what | frames x pixels | wall (min / median) | CPU of this process | encoding / file |")
+    print("|---|---|---|---|---|")
     for row in rows:
         print("| " + " | ".join(row) + " |")
     print(f"\nFiles in {out}")

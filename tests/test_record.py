@@ -266,10 +266,15 @@ def test_live_code_paths(recorded, tmp_path, monkeypatch):
     """No viewer is started: the sink calls are intercepted and checked."""
     problem, steps = recorded["problem"], recorded["steps"]
     calls = []
-    monkeypatch.setattr(rr.RecordingStream, "connect_grpc",
-                        lambda self, url=None, *, default_blueprint=None: calls.append(("connect", url, default_blueprint)))
-    monkeypatch.setattr(rr.RecordingStream, "spawn",
-                        lambda self, **kw: calls.append(("spawn", kw.get("connect", True), kw.get("default_blueprint"))))
+
+    def connect_grpc(self, url=None, *, default_blueprint=None):
+        calls.append(("connect", url, default_blueprint))
+
+    def spawn(self, **kw):
+        calls.append(("spawn", kw.get("connect", True), kw.get("default_blueprint")))
+
+    monkeypatch.setattr(rr.RecordingStream, "connect_grpc", connect_grpc)
+    monkeypatch.setattr(rr.RecordingStream, "spawn", spawn)
     for live, want in ((True, ("connect", None)), ("rerun+http://127.0.0.1:9999/proxy",
                                                    ("connect", "rerun+http://127.0.0.1:9999/proxy")),
                        ("spawn", ("spawn", True))):
@@ -296,3 +301,28 @@ def test_live_code_paths(recorded, tmp_path, monkeypatch):
     assert sinks_seen == [["FileSink", "GrpcSink"]]
     assert R.read_rrd(tmp_path / "tee.rrd").n_steps == 1
     assert R.inspect_rrd(tmp_path / "tee.rrd")["blueprint"] is True
+
+
+def test_lattice_without_particle_outlines(tmp_path):
+    """Two particles, no outlines: the nodes carry the colours; the reader still round-trips."""
+    from latticefrac import fracture
+    from latticefrac.constraints import prescribe
+    from latticefrac.lattice import Lattice
+    from latticefrac.problem import ElasticMaterial
+    from latticefrac.softening import make_law
+
+    lat = Lattice(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0, 1]]),
+                  np.array([[[0.5, -0.5], [0.5, 0.5]]]), 1.0)
+    fixed = prescribe([0], 0).merged(prescribe([0], 1)).merged(prescribe([0], 2)).merged(
+        prescribe([1], 1)).merged(prescribe([1], 2))
+    problem = fracture.FractureProblem(lat, ElasticMaterial(25000.0, 20000.0), make_law("linear", 1.0, 0.003),
+                                       fixed, np.array([3]), np.linspace(2e-5, 2e-4, 5))
+    steps = F.execute(problem, "superlu", observers=[R.RerunRecorder(tmp_path / "two.rrd", color_by="max_stress",
+                                                                     deformed=True)])[0]
+    run = R.read_rrd(tmp_path / "two.rrd")
+    assert run.n_steps == 5 and run.load.tobytes() == np.array([s.load for s in steps]).tobytes()
+    assert run.particle_vertices.shape == (0, 2) and len(run.particle_offsets) == 3
+    assert _bits_equal(run.field_at("damage", 4), steps[4].damage.astype(np.float32))
+    colours = _last_rows(tmp_path / "two.rrd", "/specimen/nodes", "Points2D:colors")
+    assert sorted(colours) == list(range(5)) and len(colours[4]) == 2
+    assert "verified" in R.verify_rrd(tmp_path / "two.rrd")

@@ -9,15 +9,13 @@ import sys
 
 import numpy as np
 import pytest
+from PIL import Image  # a dependency of matplotlib
 
 from latticefrac.errors import InputError
 from latticefrac.params import resolve
 from latticefrac.record import recorded_run_from_steps
 from latticefrac.scenes import fracture as F
 from viz import render as R
-
-PIL = pytest.importorskip("PIL")
-from PIL import Image  # noqa: E402
 
 PANEL = {"width": "30", "height": "30", "notch_depth": "4", "min_distance": "3", "final_displacement": "0.01",
          "steps": "25"}
@@ -262,3 +260,26 @@ def test_bad_inputs_are_input_errors(run, tmp_path):
     with pytest.raises(InputError, match="exaggeration"):
         R.render(run, tmp_path / "x.png", deformed=True, exaggeration=-1)
     assert R.render(run, tmp_path / "x.PNG").kind == "step"  # suffixes are case-insensitive
+
+
+def test_deformed_frames_update_the_outlines_in_place(run):
+    """A deformed movie writes the moved outlines into the arrays the Paths view (no new Paths per
+    frame): what is drawn must be the rigid motion of the frame's step."""
+    plt = R._pyplot()
+    geo = R.Geometry(run)
+    limits = R._limits(geo, pad_extra=5.0)
+    fig, ax, cax, _ = R._layout(plt, limits, False, 50)
+    try:
+        view = R.SpecimenView(fig, ax, cax, run, geo, "damage", R._norm("damage", [], None), deformed=True,
+                              scale=100.0, limits=limits)
+        assert view._buffer is not None  # matplotlib's fast path kept one shared array
+        paths = view.coll.get_paths()
+        for k in (3, run.n_steps - 1):
+            view.show(k, k)
+            assert view.coll.get_paths() is paths or view.coll.get_paths() == paths
+            moved = geo.deformed(run.field_at("displacement", k), 100.0)
+            for i in (0, 40, len(run.nodes) - 1):
+                v = view.coll.get_paths()[i].vertices
+                assert np.allclose(v[:-1], moved[i]) and np.allclose(v[-1], moved[i, 0])
+    finally:
+        plt.close(fig)

@@ -54,7 +54,9 @@ class Rendered:
     """What was written. ``steps``: the recorded step indices drawn (for a movie, one per frame);
     ``field_steps``: the steps whose raw fields were used; ``notes``: substitutions made.
     For a single step, ``axes_pixels`` = (left, top, right, bottom) of the specimen axes in image
-    pixels (row 0 at the top) and ``limits`` = (xmin, xmax, ymin, ymax) its data limits (mm)."""
+    pixels (row 0 at the top) and ``limits`` = (xmin, xmax, ymin, ymax) its data limits (mm).
+    Movies: ``draw_seconds`` (wall) and ``draw_cpu_seconds`` (this process's CPU) of all frames
+    together, ``encode_seconds`` of the GIF / MP4 encoding."""
 
     path: Path
     kind: str
@@ -67,6 +69,7 @@ class Rendered:
     limits: tuple | None = None
     image_size: tuple | None = None
     draw_seconds: float = 0.0
+    draw_cpu_seconds: float = 0.0
     encode_seconds: float = 0.0
 
 
@@ -274,6 +277,8 @@ class SpecimenView:
         from matplotlib.collections import LineCollection, PolyCollection
 
         self.run, self.geo, self.name = run, geo, name
+        if not 0.0 <= float(crack_damage) < 1.0:
+            raise InputError(f"crack_damage must be in [0, 1), got {crack_damage!r}")
         self.deformed, self.scale, self.cracks, self.crack_damage = deformed, scale, cracks, float(crack_damage)
         outlines = geo.n <= OUTLINE_LIMIT if outlines is None else bool(outlines)
         if outlines:
@@ -281,8 +286,10 @@ class SpecimenView:
         else:  # fill only, not antialiased: adjacent particles tile without hairline seams, and
             # no stroking of 10k outlines (about half the Agg time of a frame)
             style = {"edgecolors": "none", "linewidths": 0.0, "antialiaseds": False}
+        limits = _limits(geo) if limits is None else limits
         self.coll = PolyCollection(geo.poly, closed=True, cmap=cmap or CMAPS[name], norm=norm, **style)
         self.coll.set_array(np.zeros(geo.n))
+        self._buffer = self._shared_paths() if deformed else None
         ax.add_collection(self.coll)
         particle_px = ax.get_position().width * fig.get_figwidth() * fig.dpi / max(geo.n, 1) ** 0.5
         lw = float(np.clip(0.25 * particle_px * 72.0 / fig.dpi, 0.4, 1.6))  # points
@@ -301,12 +308,39 @@ class SpecimenView:
         self.colorbar.ax.tick_params(labelsize=7)
         self.ax = ax
 
+    def _shared_paths(self):
+        """The (n, kmax + 1, 2) array that the collection's Paths are views of, so that a deformed
+        frame writes the moved outlines in place instead of building 10k new Paths (set_verts,
+        about 30 ms at 10k particles). PolyCollection's fast path for an (n, kmax, 2) array pads
+        it to one closed array and makes each Path a view of one row; None if it did not."""
+        paths = self.coll.get_paths()
+        if not len(paths):
+            return None
+        buffer = paths[0].vertices.base
+        n, kmax = self.geo.poly.shape[:2]
+        if not isinstance(buffer, np.ndarray) or buffer.shape != (n, kmax + 1, 2) or len(paths) != n:
+            return None
+
+        def address(a):
+            return a.__array_interface__["data"][0]
+
+        for i in (0, n // 2, n - 1):
+            if address(paths[i].vertices) != address(buffer[i]) or paths[i].vertices.shape != (kmax + 1, 2):
+                return None
+        return buffer
+
     def show(self, k: int, field_step: int):
         geo, run = self.geo, self.run
         self.coll.set_array(geo.values(run, self.name, field_step))
         disp = run.field_at("displacement", field_step) if self.deformed else None
         if self.deformed:
-            self.coll.set_verts(geo.deformed(disp, self.scale))
+            moved = geo.deformed(disp, self.scale)
+            if self._buffer is not None:
+                self._buffer[:, :-1] = moved
+                self._buffer[:, -1] = moved[:, 0]
+                self.coll.stale = True
+            else:
+                self.coll.set_verts(moved)
         if self.cracks and _has(run, "damage", field_step):
             self.lines.set_segments(geo.crack_segments(geo.cracked(run, field_step, self.crack_damage), disp,
                                                       self.scale))
@@ -391,7 +425,7 @@ def _draw_curve(ax, run, marker_step=None):
     ax.set_xlabel(f"imposed displacement ({u})", fontsize=8)
     ax.set_ylabel(f"load ({run.units.get('load', 'N')})", fontsize=8)
     ax.tick_params(labelsize=7)
-    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.grid(True, lw=0.6, color="0.88")
     ax.set_xlim(left=0)
     marker, = ax.plot([], [], "o", ms=7, mfc="none", mec="k", mew=1.5, zorder=5)
     if marker_step is not None:
@@ -591,7 +625,8 @@ def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bo
     fields (every ``stride``-th, up to step index ``step`` if given), the specimen beside the
     load-displacement curve with a marker on the frame's step. One figure is reused: per frame
     only the colours, the deformed outlines, the cracks, the title and the marker change.
-    Colour limits and the exaggeration are fixed over the whole movie."""
+    Colour limits and the exaggeration are fixed over the whole movie. The other options are
+    those of ``render_step``; ``dpi`` 100 gives frames of about 1100 x 560 pixels."""
     _check_run(run)
     name = _check_field(field)
     path = Path(path)
@@ -625,7 +660,7 @@ def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bo
     plt = _pyplot()
     fig, ax, cax, cv = _layout(plt, limits, curve, dpi)
     sink = None
-    draw = 0.0
+    draw = draw_cpu = 0.0
     try:
         view = SpecimenView(fig, ax, cax, run, geo, name, norm, cmap, deformed, scale, cracks, outlines, limits,
                             crack_damage)
@@ -644,7 +679,7 @@ def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bo
         size = canvas.get_width_height()
         sink = _FFmpegSink(exe, path, size, fps, codec) if suffix == ".mp4" else _GifSink(path, fps)
         for k in frames:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             view.show(k, k)
             title.set_text(_title(run, k, k, name, deformed, scale, every))
             if marker is not None:
@@ -654,6 +689,7 @@ def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bo
                 owner.draw_artist(artist)
             rgba = np.asarray(canvas.buffer_rgba())
             draw += time.perf_counter() - t0
+            draw_cpu += time.process_time() - c0
             sink.add(rgba)
         sink.close()
     except BaseException:
@@ -664,7 +700,7 @@ def render_movie(run, path, field: str = "damage", fps: float = 10, deformed: bo
         plt.close(fig)
     return Rendered(path, "movie", steps=tuple(frames), field_steps=tuple(frames), frames=len(frames),
                     exaggeration=scale if deformed else None, limits=limits, image_size=tuple(size),
-                    draw_seconds=draw, encode_seconds=sink.seconds)
+                    draw_seconds=draw, draw_cpu_seconds=draw_cpu, encode_seconds=sink.seconds)
 
 
 # ------------------------------------------------------------------------------------- dispatch

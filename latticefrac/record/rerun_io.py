@@ -6,7 +6,7 @@ between releases). A recording is one ``.rrd`` file (or a live stream to a viewe
 static (once, at ``start``)
     ``/run/meta``      AnyValues: format, version, scene, parameters (JSON), units (JSON), solver,
                        gauss_points, n_nodes, n_elements, fields, every, color_by, deformed,
-                       exaggeration
+                       exaggeration, field_shapes_json (the shapes of the flat raw fields)
     ``/run/lattice``   AnyValues: nodes, elements, facets, particle_vertices, particle_offsets,
                        flat, float64 / int64 (bit-exact; the drawn geometry below is float32)
     ``/run/info``      TextDocument (markdown): scene, parameters, units, solver, colour scale
@@ -323,7 +323,10 @@ class RerunRecorder:
                     units_json=_dumps(UNITS), solver=self.solver, gauss_points=int(problem.gauss_points),
                     n_nodes=int(lat.n_nodes), n_elements=int(lat.n_elements), fields=list(self.fields) or [""],
                     every=int(self.every), color_by=self.color_by, deformed=bool(self.deformed),
-                    exaggeration=float(self._exaggeration))
+                    exaggeration=float(self._exaggeration),
+                    field_shapes_json=_dumps({"damage": [lat.n_elements, problem.gauss_points],
+                                              "stress": [lat.n_elements, problem.gauss_points, 2],
+                                              "displacement": [lat.n_nodes, 3]}))
         s.log("run/meta", rr.AnyValues(**meta), static=True)
         s.log("run/lattice", rr.AnyValues(
             nodes=pa.array(np.ascontiguousarray(lat.nodes, np.float64).reshape(-1)),
@@ -522,6 +525,9 @@ class _Entities:
             except Exception as exc:  # the bindings raise ValueError / OSError / RuntimeError
                 raise RecordingError(f"recording {str(path)!r} cannot be read: {exc}") from exc
         self.footer = not any("no footer" in str(w.message) for w in caught)
+        for w in caught:
+            if "no footer" not in str(w.message):
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         self.batches = defaultdict(list)
         for chunk in chunks:
             self.batches[chunk.entity_path].append((chunk.is_static, chunk.to_record_batch()))
