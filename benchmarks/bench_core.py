@@ -1,7 +1,7 @@
 """Core speed benchmark: lattice generation, pattern, kernels, assembly, linear solvers.
 
     .venv/bin/python benchmarks/bench_core.py [--sizes 10000,100000,1000000] [--threads 1,2]
-        [--repeat 3] [--out benchmarks/results/core.json] [--no-readme]
+        [--repeat 3] [--out benchmarks/results/core.json] [--no-readme] [--wait-idle SECONDS]
 
 Random Voronoi lattices (square, min_distance 1, seed 1, boundary nodes), 2 Gauss points, bottom
 fixed in u and v, top displaced in v. Each size runs in its own subprocess (so ru_maxrss is per
@@ -255,7 +255,7 @@ def run_size(particles, threads, repeat):
     from latticefrac.dofs import rigid_body_modes
 
     wall0 = time.perf_counter()
-    res = {"load_before": os.getloadavg()[0], "first_call": first_calls(), "rss_gb": {}, "threads": {}}
+    res = {"first_call": first_calls(), "rss_gb": {}, "threads": {}}
     rss = res["rss_gb"]
     with peak_rss(rss, "generate"):
         t0 = time.perf_counter()
@@ -301,7 +301,6 @@ def run_size(particles, threads, repeat):
             res["amg"] = bench_amg(kff, rhs, rigid_body_modes(lat.nodes)[free], repeat)
     rss["whole_run"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # kB on Linux
     res["wall_seconds"] = time.perf_counter() - wall0
-    res["load_after"] = os.getloadavg()[0]
     return res
 
 
@@ -337,15 +336,41 @@ def _threading_layer():
     return numba.threading_layer()
 
 
+def busy_cpu_seconds():
+    """CPU seconds spent busy on all cores since boot (/proc/stat; steal counts as busy)."""
+    user, nice, system, idle, iowait, irq, softirq, steal = map(int, open("/proc/stat").readline().split()[1:9])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def children_cpu_seconds():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def wait_idle(limit, threshold=0.2, window=5.0):
+    """Wait up to `limit` seconds until other processes use less than `threshold` cores."""
+    deadline = time.monotonic() + limit
+    while True:
+        b0 = busy_cpu_seconds()
+        time.sleep(window)
+        others = (busy_cpu_seconds() - b0) / window
+        if others < threshold or time.monotonic() > deadline:
+            return others
+        log(f"waiting for an idle machine: others use {others:.1f} cores")
+
+
 def child(args, extra_env=None):
-    """Run this script on one job in a fresh process; its JSON result (or the failure)."""
+    """Run this script on one job in a fresh process: its JSON result (or the failure), the
+    wall time and the CPU that other processes used meanwhile (cores, averaged)."""
     cmd = [sys.executable, __file__, *args]
     env = os.environ | (extra_env or {})
-    t0 = time.perf_counter()
+    t0, b0, c0 = time.perf_counter(), busy_cpu_seconds(), children_cpu_seconds()
     proc = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, env=env)
+    wall = time.perf_counter() - t0
+    others = (busy_cpu_seconds() - b0 - (children_cpu_seconds() - c0)) / wall
     if proc.returncode != 0:
-        return {"error": f"exit code {proc.returncode}", "wall_seconds": time.perf_counter() - t0}
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+        return {"error": f"exit code {proc.returncode}", "wall_seconds": wall, "other_cpu_cores": others}
+    return json.loads(proc.stdout.strip().splitlines()[-1]) | {"other_cpu_cores": others}
 
 
 def secs(x):
@@ -368,8 +393,9 @@ def tables(result, command):
     out = [f"Machine: {m['nproc']} x {m['cpu']}, {m['memory_gb']:.0f} GiB; Python {m['python']}, "
            + ", ".join(f"{k} {v}" for k, v in m["versions"].items())
            + f"; Numba threading layer {m['numba_threading_layer']}; latticefrac {m['commit']}; "
-           f"{m['date']}; load average {result['load_before']} before, {result['load_after']} after. "
-           f"Times are min / median of {result['repeat']} runs.", ""]
+           f"{m['date']}. Times are min / median of {result['repeat']} runs. \"CPU used by others\": "
+           "busy CPU time of other processes during the size's run, per second of wall time (2-thread "
+           "figures are only meaningful near 0).", ""]
     regen = f"Regenerate: `{command}`"
 
     phases = ("generate", "pattern_kernels_refill", "numpy_coo", "cholmod", "spsolve", "amg")
@@ -378,7 +404,7 @@ def tables(result, command):
             "generation / pattern + kernels + refill / NumPy COO / CHOLMOD / spsolve / AMG (GB, "
             "including what earlier phases still hold: lattice, matrix).", "",
             "| target | particles | elements | free DOF | nnz (free) | generate | peak RSS | by phase | "
-            "wall (all runs) | load avg (1 min) |",
+            "wall (all runs) | CPU used by others |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for target, r in rows.items():
         if "error" in r:
@@ -387,7 +413,7 @@ def tables(result, command):
         by_phase = " / ".join(f"{r['rss_gb'][k]:.1f}" if k in r["rss_gb"] else "-" for k in phases)
         out.append(f"| {target} | {r['particles']} | {r['elements']} | {r['free_dofs']} | {r['nnz_ff']} | "
                    f"{r['generate_seconds']:.2f} s | {r['rss_gb']['whole_run']:.2f} GB | {by_phase} | "
-                   f"{r['wall_seconds']:.0f} s | {r['load_before']:.1f} -> {r['load_after']:.1f} |")
+                   f"{r['wall_seconds']:.0f} s | {r['other_cpu_cores']:.2f} cores |")
 
     out += ["", "### Pattern, kernels and assembly", "", regen, "",
             "Refill = `assembly.refill` + `Partition.free_matrix`; NumPy = einsum element matrices + "
@@ -469,6 +495,8 @@ def main():
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--out", default=str(HERE / "results" / "core.json"))
     p.add_argument("--no-readme", action="store_true", help="do not refresh benchmarks/README.md")
+    p.add_argument("--wait-idle", type=float, default=0, metavar="SECONDS",
+                   help="before each size, wait up to this long for other processes to go quiet")
     p.add_argument("--child-size", type=int, help=argparse.SUPPRESS)
     p.add_argument("--child-warmup", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args()
@@ -482,15 +510,16 @@ def main():
 
     info = machine()
     print(json.dumps(info, indent=1))
-    result = {"machine": info, "repeat": a.repeat, "load_before": [round(x, 2) for x in os.getloadavg()]}
+    result = {"machine": info, "repeat": a.repeat}
     with tempfile.TemporaryDirectory() as cache:  # compile, then load from the cache just written
         result["warmup"] = {"compile": child(["--child-warmup"], {"NUMBA_CACHE_DIR": cache}),
                             "cache_load": child(["--child-warmup"], {"NUMBA_CACHE_DIR": cache})}
     result["sizes"] = {}
     for n in (int(s) for s in a.sizes.split(",")):
+        if a.wait_idle:
+            wait_idle(a.wait_idle)
         log(f"size {n}")
         result["sizes"][n] = child(["--child-size", str(n), "--threads", a.threads, "--repeat", str(a.repeat)])
-    result["load_after"] = [round(x, 2) for x in os.getloadavg()]
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1))

@@ -109,10 +109,6 @@ class CholmodSolver:
         self.reuse_factor = reuse_factor
         self.max_reuse_iterations = max_reuse_iterations
         self.tolerance = tolerance
-        # seconds of the last factorisation and a running mean of reuse attempts: reuse only
-        # while it is the cheaper of the two (on small systems a factorisation is cheaper)
-        self._last_factor_seconds = 0.0
-        self._reuse_seconds = 0.0
         self.stats = SolverStats("cholmod", extra={"reused_factor_solves": 0})
 
     def _blas_limit(self, n):
@@ -149,18 +145,14 @@ class CholmodSolver:
                 raise SolverError(f"the stiffness matrix is not positive definite ({exc}); "
                                   "a mechanism or a floating part remains") from None
         self._stale = False
-        self._last_factor_seconds = time.perf_counter() - t0
         self.stats.factorisations += 1
-        self.stats.factor_seconds += self._last_factor_seconds
+        self.stats.factor_seconds += time.perf_counter() - t0
 
     def solve(self, rhs: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         t0 = time.perf_counter()
         with self._blas_limit(len(rhs)):
-            x = None
-            if self._stale and self._reuse_seconds <= self._last_factor_seconds:
-                t1 = time.perf_counter()
-                x = self._preconditioned(rhs, x0)
-                self._reuse_seconds = 0.7 * self._reuse_seconds + 0.3 * (time.perf_counter() - t1)
+            # decisions depend on iteration counts only, never on timings: runs stay repeatable
+            x = self._preconditioned(rhs, x0) if self._stale else None
             if x is None:
                 if self._stale:
                     self._refactor()
