@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import ctypes
 import importlib.metadata
 import json
 import os
@@ -76,32 +75,11 @@ def numba_threads(n):
         numba.set_num_threads(previous)
 
 
-def _openblas():
-    """(get, set) thread-count functions of every OpenBLAS loaded (numpy's, scipy's, the
-    system one CHOLMOD links)."""
-    paths = sorted({ln.split()[-1] for ln in open("/proc/self/maps") if "openblas" in ln and ".so" in ln})
-    pairs = []
-    for path in paths:
-        lib = ctypes.CDLL(path)
-        for suffix in ("", "64_"):
-            for prefix in ("openblas", "scipy_openblas"):
-                get, put = f"{prefix}_get_num_threads{suffix}", f"{prefix}_set_num_threads{suffix}"
-                if hasattr(lib, get) and hasattr(lib, put):
-                    pairs.append((getattr(lib, get), getattr(lib, put)))
-    return pairs
-
-
-@contextlib.contextmanager
 def blas_threads(n):
-    pairs = _openblas()
-    previous = [get() for get, _ in pairs]
-    for _, put in pairs:
-        put(n)
-    try:
-        yield
-    finally:
-        for (_, put), p in zip(pairs, previous):
-            put(p)
+    """Limit every loaded BLAS (numpy's, scipy's and the system OpenBLAS CHOLMOD links)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=n, user_api="blas")
 
 
 # ---------------------------------------------------------------- the problem
@@ -212,7 +190,7 @@ def bench_cholmod(kff, rhs, repeat):
 
     runs = {k: [] for k in ("analyse", "factor", "refactor", "solve")}
     for _ in range(repeat):
-        s = CholmodSolver()
+        s = CholmodSolver(reuse_factor=False)  # every update refactorises
         s.update(kff)
         runs["analyse"].append(s.stats.analyse_seconds)
         runs["factor"].append(s.stats.factor_seconds)
@@ -315,15 +293,18 @@ def machine():
 
     cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
     versions = {p: importlib.metadata.version(p) for p in
-                ("numpy", "scipy", "numba", "llvmlite", "pyamg", "scikit-sparse")}
+                ("numpy", "scipy", "numba", "llvmlite", "pyamg", "scikit-sparse", "threadpoolctl")}
     try:
         commit = subprocess.run(["git", "-C", str(HERE), "describe", "--always", "--dirty"],
                                 capture_output=True, text=True).stdout.strip()
     except OSError:
         commit = "?"
+    from latticefrac import solvers
+
     return {"nproc": os.cpu_count(), "cpu": cpu, "memory_gb": os.sysconf("SC_PHYS_PAGES") *
             os.sysconf("SC_PAGE_SIZE") / 2**30, "python": platform.python_version(),
             "numba_threading_layer": _threading_layer(), "numba_default_threads": numba.config.NUMBA_NUM_THREADS,
+            "cholmod_single_thread_blas_below": getattr(solvers, "SINGLE_THREAD_BLAS_BELOW", 0),
             "versions": versions, "commit": commit, "date": time.strftime("%Y-%m-%d %H:%M")}
 
 
@@ -436,7 +417,8 @@ def tables(result, command):
             "CHOLMOD: first `update` = analyse + factor, second = refactor. spsolve (SuperLU, COLAMD) "
             "and AMG-CG (PyAMG SA, rigid-body near-nullspace, CG to the solver's default relative "
             "residual) are serial: measured once, on one BLAS thread. spsolve only up to "
-            f"{SPSOLVE_MAX // 1000}k particles.", "",
+            f"{SPSOLVE_MAX // 1000}k particles. `CholmodSolver` itself keeps BLAS on one thread below "
+            f"{m['cholmod_single_thread_blas_below']} free DOF.", "",
             "| particles | threads | CHOLMOD analyse | factor | refactor | solve | spsolve | spsolve / CHOLMOD "
             "analyse+factor+solve | spsolve / CHOLMOD refactor+solve | AMG setup | AMG solve (iterations) |",
             "|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -85,7 +85,7 @@ def test_readme_quick_start_main_job_runs(tmp_path):
     assert test_job[len(setup):] in (ROOT / ".ci" / "run").read_text()
     subprocess.run(job, shell=True, cwd=tmp_path, check=True, capture_output=True,
                    env={**os.environ, "PATH": f"{BIN}:{os.environ['PATH']}"})
-    outputs = re.findall(r"--(?:json|plot|record)\s+(\S+)", job)
+    outputs = re.findall(r"(?:--json|--plot|--record|-o)\s+(\S+)", job)
     assert outputs
     for name in outputs:
         assert (tmp_path / name).stat().st_size > 0
