@@ -54,7 +54,8 @@ def identify_elastic_constants(lattice: Lattice, material: ElasticMaterial, gaus
     pin = fixed[np.argmin(np.abs(lattice.nodes[fixed, side] - centre))]
     supports = (prescribe(fixed, axis).merged(prescribe(pin, side))
                 .merged(prescribe(moved, axis, strain * length)))
-    result = static.solve(Problem(lattice, material, gauss_points, supports, loaded=3 * moved + axis), solver=solver)
+    result = static.solve(Problem(lattice, material, gauss_points, supports, loaded=3 * moved + axis), solver=solver,
+                          stresses=False)
     youngs = result.load / (width * lattice.thickness * strain)
     u = result.displacement
     lo, hi = lattice.node_set(side_lo), lattice.node_set(side_hi)

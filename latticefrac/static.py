@@ -57,7 +57,8 @@ def build_model(problem: Problem) -> Model:
 @dataclass(frozen=True, eq=False)
 class ElasticResult:
     """displacement (3n,) mm/rad; reactions (3n,) N or N mm, nonzero only at prescribed dofs;
-    jump and stress (m, g, 2) at the Gauss points (normal, tangential), mm and MPa;
+    jump and stress (m, g, 2) at the Gauss points (normal, tangential), mm and MPa (None when
+    not asked for);
     load: the sum of reactions over problem.loaded (N); solver statistics and timings."""
 
     displacement: np.ndarray
@@ -70,8 +71,12 @@ class ElasticResult:
     relative_residual: float
 
 
-def solve(problem: Problem, solver="auto", model: Model | None = None, **solver_options) -> ElasticResult:
+def solve(problem: Problem, solver="auto", model: Model | None = None, stresses: bool = True,
+          **solver_options) -> ElasticResult:
     """Solve K u = f with the prescribed displacements of ``problem.supports``.
+
+    ``stresses=False`` skips the Gauss-point jumps and stresses (``jump`` and ``stress`` are
+    then None) for callers that need only displacements and reactions.
 
     Raises UnderConstrainedError if a rigid-body motion is left free (checked before any
     factorisation), SolverError if the solver fails.
@@ -98,10 +103,13 @@ def solve(problem: Problem, solver="auto", model: Model | None = None, **solver_
     residual = np.linalg.norm(internal[free] - f[free]) / max(np.linalg.norm(rhs), 1e-300)
     reactions = np.zeros(lat.n_dofs)
     reactions[problem.supports.dofs] = internal[problem.supports.dofs] - f[problem.supports.dofs]
-    t0 = time.perf_counter()
-    mat = problem.material
-    jump, stress = elements.facet_jumps_and_stresses(model.geometry, lat, u, mat.normal_modulus, mat.shear_modulus)
-    timings["stress_seconds"] = time.perf_counter() - t0
+    jump = stress = None
+    if stresses:
+        t0 = time.perf_counter()
+        mat = problem.material
+        jump, stress = elements.facet_jumps_and_stresses(model.geometry, lat, u, mat.normal_modulus,
+                                                         mat.shear_modulus)
+        timings["stress_seconds"] = time.perf_counter() - t0
     stats = linear.stats.as_dict()
     return ElasticResult(u, reactions, jump, stress, float(reactions[problem.loaded].sum()), stats, timings,
                          float(residual))

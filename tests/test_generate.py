@@ -141,3 +141,18 @@ def test_bad_generator_arguments_name_the_field():
         generate.square_lattice(1.0, 1.0, 0, 3)
     with pytest.raises(InputError, match="notch_depth"):
         generate.double_edge_notched(10.0, 10.0, 5.0, 1.0)
+
+
+def test_domain_with_a_hole():
+    outer = np.array([[0.0, 0.0], [20.0, 0.0], [20.0, 10.0], [0.0, 10.0]])
+    hole = np.array([[8.0, 3.0], [12.0, 3.0], [12.0, 7.0], [8.0, 7.0]])
+    dom = generate.Domain(outer, (hole,))
+    lat = generate.voronoi_lattice(dom, 0.8, seed=3)
+    _facets_tile(lat, 200.0 - 16.0)
+    inside_hole = (lat.nodes[:, 0] > 8.0 + 1e-9) & (lat.nodes[:, 0] < 12.0 - 1e-9) & \
+                  (lat.nodes[:, 1] > 3.0 + 1e-9) & (lat.nodes[:, 1] < 7.0 - 1e-9)
+    assert not inside_hole.any()
+    # the hole's rim carries boundary nodes
+    rim = lat.node_set("boundary")
+    on_rim = (np.abs(lat.nodes[rim, 0] - 8.0) < 1e-9) & (lat.nodes[rim, 1] >= 3.0) & (lat.nodes[rim, 1] <= 7.0)
+    assert on_rim.sum() >= 4

@@ -261,7 +261,7 @@ def beam_case(p: BeamParams, arrangement: str, divisions: int):
     weights = tributary_weights(lattice.nodes[right, 1])
     problem = Problem(lattice, material, p.gauss_points, supports, force_dofs=3 * right + 1,
                       force_values=-p.load * weights)
-    result = static.solve(problem, solver=p.solver)
+    result = static.solve(problem, solver=p.solver, stresses=False)
     tip = -float(weights @ result.displacement[3 * right + 1])
     return lattice, tip, constants, result
 
