@@ -99,14 +99,20 @@ class Partition:
 
 
 def partition(pattern: Pattern, prescribed: np.ndarray) -> Partition:
-    """Split the dofs; the free-free pattern is the full one sliced, its values a gather."""
+    """Split the dofs; the free-free pattern is the full one restricted, its values a gather."""
     n = 3 * pattern.n_nodes
     mask = np.ones(n, dtype=bool)
     mask[prescribed] = False
     free = np.flatnonzero(mask)
-    # positions + 1 so that slicing cannot mistake the first entry for an explicit zero
-    positions = pattern.matrix(np.arange(1, pattern.nnz + 1, dtype=np.float64))
-    block = positions[free][:, free].tocsr()
-    block.sort_indices()
-    return Partition(free, np.sort(prescribed), block.indptr, block.indices,
-                     block.data.astype(np.int64) - 1)
+    new_index = np.full(n, -1, dtype=np.int64)
+    new_index[free] = np.arange(len(free))
+    counts = np.empty(len(free), dtype=np.int64)
+    work = pattern.nnz
+    kernels.count_free_entries.select(work)(pattern.dof_ptr, pattern.dof_cols, free, new_index, counts)
+    free_ptr = np.zeros(len(free) + 1, dtype=pattern.dof_ptr.dtype)
+    np.cumsum(counts, out=free_ptr[1:])
+    free_cols = np.empty(int(free_ptr[-1]), dtype=pattern.dof_cols.dtype)
+    gather_index = np.empty(int(free_ptr[-1]), dtype=np.int64)
+    kernels.fill_free_entries.select(work)(pattern.dof_ptr, pattern.dof_cols, free, new_index, free_ptr, free_cols,
+                                           gather_index)
+    return Partition(free, np.sort(prescribed), free_ptr, free_cols, gather_index)

@@ -68,3 +68,30 @@ def gather(source, index, out):
     """out[k] = source[index[k]]: the free-free block's values from the full matrix."""
     for k in prange(index.shape[0]):
         out[k] = source[index[k]]
+
+
+@njit_parallel
+def count_free_entries(dof_ptr, dof_cols, free_rows, new_index, counts):
+    """counts[r] = entries of free row free_rows[r] whose column is free (new_index >= 0)."""
+    for r in prange(free_rows.shape[0]):
+        row = free_rows[r]
+        c = 0
+        for p in range(dof_ptr[row], dof_ptr[row + 1]):
+            if new_index[dof_cols[p]] >= 0:
+                c += 1
+        counts[r] = c
+
+
+@njit_parallel
+def fill_free_entries(dof_ptr, dof_cols, free_rows, new_index, free_ptr, free_cols, gather_index):
+    """The free-free block's columns (renumbered) and the positions of its entries in the full
+    CSR data (sorted columns stay sorted: the renumbering is monotone)."""
+    for r in prange(free_rows.shape[0]):
+        row = free_rows[r]
+        q = free_ptr[r]
+        for p in range(dof_ptr[row], dof_ptr[row + 1]):
+            j = new_index[dof_cols[p]]
+            if j >= 0:
+                free_cols[q] = j
+                gather_index[q] = p
+                q += 1
