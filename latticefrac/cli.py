@@ -174,7 +174,14 @@ def cmd_render(args) -> int:
         raise InputError(f"recording not found: {path}")
     run = read_rrd(path)
     t0 = time.perf_counter()
-    render(run, Path(args.output), step=args.step, field=args.field, deformed=args.deformed)
+    if args.curve:
+        from viz.render import render_curve
+
+        if Path(args.output).suffix.lower() != ".png":
+            raise InputError(f"--curve draws a .png, got {args.output!r}")
+        render_curve(run, Path(args.output), marker_step=args.step)
+    else:
+        render(run, Path(args.output), step=args.step, field=args.field, deformed=args.deformed)
     print(f"wrote {args.output} in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
     return 0
 
@@ -240,6 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=int, help="the step of a .png (default: the last)")
     p.add_argument("--field", default="damage", choices=("damage", "max_stress", "displacement"))
     p.add_argument("--deformed", action="store_true", help="draw deformed particles")
+    p.add_argument("--curve", action="store_true", help="draw the load-displacement curve instead (Figs. 15, 17)")
     p.set_defaults(func=cmd_render)
     p = sub.add_parser("inspect", help="what a recording holds: scene, size, steps, peak load, cracks")
     p.add_argument("recording")

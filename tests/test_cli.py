@@ -104,3 +104,18 @@ def test_user_scene_from_gmsh_physical_groups(tmp_path):
     assert summary["all_converged"] and summary["steps"] == 20
     assert summary["peak_load"] > 0 and summary["cracked_gauss_points"] > 0
     assert main(["run", str(scene), "--set", "loaded=nosuchgroup", "-q"]) == 2
+
+
+def test_record_render_inspect_from_the_command_line(tmp_path, capsys):
+    rrd, png, curve = tmp_path / "t.rrd", tmp_path / "t.png", tmp_path / "curve.png"
+    args = ["run", "tension-fracture", "--set", "steps=30", "--set", "spacing=2", "--record", str(rrd), "-q"]
+    assert main(args) == 0
+    assert main(["render", str(rrd), "-o", str(png), "--step", "20"]) == 0
+    assert main(["render", str(rrd), "-o", str(curve), "--curve"]) == 0
+    assert png.stat().st_size > 5000 and curve.stat().st_size > 5000
+    capsys.readouterr()
+    assert main(["inspect", str(rrd), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["scene"] == "tension-fracture" and info["steps"] == 30 and info["blueprint"]
+    assert main(["run", "beam", "--record", str(tmp_path / "b.rrd")]) == 2  # elastic: nothing to record
+    assert main(["render", str(tmp_path / "missing.rrd"), "-o", str(png)]) == 2
