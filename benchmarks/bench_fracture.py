@@ -25,8 +25,8 @@ from latticefrac.params import parse_assignments, resolve
 from latticefrac.scenes import fracture as scenes
 
 VARIANTS = [
-    ("cholmod, all reuse (default)", "cholmod", {}),
-    ("cholmod, refactorise every iteration", "cholmod", {"reuse_factor": False}),
+    ("cholmod, refactorise (default below 1M unknowns)", "cholmod", {}),
+    ("cholmod, reuse factor as CG preconditioner", "cholmod", {"reuse_factor": True}),
     ("cholmod, no analysis reuse, refactorise", "cholmod", {"reuse_factor": False, "reuse_analysis": False}),
     ("cholmod, full reassembly", "cholmod", {"partial_assembly": False}),
     ("amg-cg, warm start", "amg", {}),

@@ -79,6 +79,7 @@ class SolverStats:
 # below this many unknowns CHOLMOD factorises with one BLAS thread: BLAS threads that spin
 # between calls competed with the Numba kernels and doubled a small fracture run's time here
 SINGLE_THREAD_BLAS_BELOW = 200_000
+REUSE_FACTOR_FROM = 1_000_000
 
 
 class CholmodSolver:
@@ -87,15 +88,16 @@ class CholmodSolver:
     ``reuse_factor``: after a matrix update, first try CG preconditioned with the last factor
     (exact for the matrix it was made from, close for one where a few facets softened) and
     refactorise only when CG needs more than ``max_reuse_iterations`` iterations to reach the
-    relative residual ``tolerance``. Between secant iterations few moduli change, so most
-    solves cost a few triangular solves instead of a factorisation (../shared/docs/solvers.md:
-    7 CG iterations after 10 softened members at 1M nodes, 4x cheaper than refactorising).
+    relative residual ``tolerance``. At 1M nodes that was 4x cheaper than refactorising after
+    10 softened members (../shared/docs/solvers.md); on a 1670-particle fracture run here it
+    was 1.75x slower (benchmarks/bench_fracture.py), so ``None`` (default) turns it on from
+    ``REUSE_FACTOR_FROM`` unknowns only.
     ``reuse_analysis=False`` redoes the fill-reducing analysis at every factorisation (only to
     measure what its reuse saves).
     """
 
-    def __init__(self, reuse_analysis: bool = True, reuse_factor: bool = True, max_reuse_iterations: int = 25,
-                 tolerance: float = 1e-10):
+    def __init__(self, reuse_analysis: bool = True, reuse_factor: bool | None = None,
+                 max_reuse_iterations: int = 25, tolerance: float = 1e-10):
         from sksparse import cholmod
 
         from threadpoolctl import ThreadpoolController
@@ -122,7 +124,8 @@ class CholmodSolver:
 
     def update(self, matrix: sp.csr_matrix) -> None:
         self._matrix = matrix
-        if self._factor is None or not self.reuse_factor:
+        reuse = self.reuse_factor if self.reuse_factor is not None else matrix.shape[0] >= REUSE_FACTOR_FROM
+        if self._factor is None or not reuse:
             self._refactor()
         else:
             self._stale = True
