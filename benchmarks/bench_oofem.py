@@ -1,8 +1,11 @@
 """OOFEM against latticefrac, side by side in one run, on the same lattices and load steps.
 
-    .venv/bin/python benchmarks/bench_oofem.py [--sizes 2,1,0.5] [--repeat 3] [--fracture-repeat 1]
+    .venv/bin/python benchmarks/bench_oofem.py [--sizes 2,1,0.5] [--repeat 3] [--fracture-repeat 2]
         [--rtolf 1e-3] [--maxiter 300] [--no-fracture] [--fracture-param KEY=VALUE ...]
-        [--keep DIR] [--json PATH] [--no-readme]
+        [--wait-idle SECONDS] [--keep DIR] [--json PATH] [--no-readme]
+
+The default run takes about 8 minutes on a busy 2-core machine: the elastic part about 1 minute
+(OOFEM's 0.5 mm solve most of it), each fracture repeat about 3.5 minutes (OOFEM 2.5, latticefrac 1).
 
 (1) Elastic solve of a 100 x 100 mm Voronoi lattice (``voronoi_lattice(rectangle(100, 100), d,
 seed=1)``, d = --sizes in mm), E_n 30 GPa, E_s 9 GPa, 2 Gauss points, bottom fixed in u and v,
@@ -127,6 +130,18 @@ def contention(record):
         record["load_after"] = [round(x, 2) for x in os.getloadavg()]
 
 
+def wait_idle(limit, threshold=0.2, window=5.0):
+    """Wait up to ``limit`` seconds until other processes use less than ``threshold`` cores."""
+    deadline = time.monotonic() + limit
+    while limit > 0:
+        b0, c0 = busy_cpu_seconds(), own_cpu_seconds()
+        time.sleep(window)
+        others = (busy_cpu_seconds() - b0 - (own_cpu_seconds() - c0)) / window
+        if others < threshold or time.monotonic() > deadline:
+            return
+        log(f"waiting for an idle machine: others use {others:.1f} cores")
+
+
 _libc = ctypes.CDLL(None)
 
 
@@ -172,10 +187,15 @@ def machine():
 
 def elastic_problem(spacing):
     from latticefrac import generate
+
+    return elastic_problem_from(generate.voronoi_lattice(generate.rectangle(SIDE, SIDE), spacing, seed=1))
+
+
+def elastic_problem_from(lat):
+    """Bottom fixed in u and v, top moved TOP_DISPLACEMENT in v; 2 Gauss points."""
     from latticefrac.constraints import prescribe
     from latticefrac.problem import ElasticMaterial, Problem
 
-    lat = generate.voronoi_lattice(generate.rectangle(SIDE, SIDE), spacing, seed=1)
     bottom, top = lat.node_set("bottom"), lat.node_set("top")
     sup = prescribe(bottom, 0).merged(prescribe(bottom, 1)).merged(prescribe(top, 1, TOP_DISPLACEMENT))
     return Problem(lat, ElasticMaterial(E_N, E_S), gauss_points=2, supports=sup, loaded=3 * top + 1)
@@ -261,15 +281,6 @@ def warm_up():
         list(fracture.run(F.panel_problem(p), solver="cholmod"))
     out["fracture.run cholmod"] = time.perf_counter() - t0
     return out
-
-
-def elastic_problem_from(lat):
-    from latticefrac.constraints import prescribe
-    from latticefrac.problem import ElasticMaterial, Problem
-
-    bottom, top = lat.node_set("bottom"), lat.node_set("top")
-    sup = prescribe(bottom, 0).merged(prescribe(bottom, 1)).merged(prescribe(top, 1, TOP_DISPLACEMENT))
-    return Problem(lat, ElasticMaterial(E_N, E_S), gauss_points=2, supports=sup, loaded=3 * top + 1)
 
 
 def bench_elastic(spacing, repeat, workdir):
@@ -558,6 +569,10 @@ def bench_fracture(overrides, repeat, rtolf, maxiter, workdir):
         rec["oofem"]["deck_seconds"] = summary([x["deck_seconds"] for x in ok])
         rec["oofem"]["read_forces_seconds"] = summary([x["read_forces_seconds"] for x in ok])
         rec["oofem"]["equations"] = peer["equations"]
+        per = [t / i for t, i in zip(peer["step_seconds"], peer["iterations"]) if i > 0]
+        rec["oofem"]["seconds_per_iteration"] = {"min": min(per), "median": statistics.median(per), "max": max(per)}
+        for key, run in (("oofem", {"imposed": peer["imposed"][1:], "load": peer["load"][1:]}), ("ours", ours)):
+            rec[key]["initial_slope"] = run["load"][0] / run["imposed"][0]  # N/mm, first load step
         rec["agreement"] = compare_curves(ours, peer)
     return rec
 
@@ -625,15 +640,15 @@ def tables(result, command):
                 f"{f['load_before'][0]:.1f} -> {f['load_after'][0]:.1f}, others {f['other_cpu_cores']:.2f} "
                 f"cores; {len(f['ours_runs'])} run(s) of each.", ""]
         o = f["ours"]
-        out += ["| code | wall | deck write / read | steps converged | total iterations | most in a step "
+        out += ["| code | wall | deck write | deck read | steps converged | total iterations | most in a step "
                 "| peak load | displacement at peak | load at the end |",
-                "|---|---|---|---|---|---|---|---|---|",
-                f"| latticefrac | {fmt(o['seconds'])} | - | {o['steps_converged']} / {o['steps']} | "
+                "|---|---|---|---|---|---|---|---|---|---|",
+                f"| latticefrac | {fmt(o['seconds'])} | - | - | {o['steps_converged']} / {o['steps']} | "
                 f"{o['total_iterations']} | {o['max_step_iterations']} | {o['peak_load']:.4g} N | "
                 f"{o['displacement_at_peak'] * 1e3:.4g} um | {o['final_load']:.4g} N |"]
         if "oofem" in f:
             q = f["oofem"]
-            out.append(f"| OOFEM | {fmt(q['steps_seconds'])} | {fmt(q['deck_seconds'])} / {fmt(q['read_seconds'])} | "
+            out.append(f"| OOFEM | {fmt(q['steps_seconds'])} | {fmt(q['deck_seconds'])} | {fmt(q['read_seconds'])} | "
                        f"{q['steps_converged']} / {q['steps']} | {q['total_iterations']} | "
                        f"{q['max_step_iterations']} | {q['peak_load']:.4g} N | "
                        f"{q['displacement_at_peak'] * 1e3:.4g} um | {q['final_load']:.4g} N |")
@@ -652,6 +667,11 @@ def tables(result, command):
                            "scalar damage per element, elliptic normal/shear criterion at one point; "
                            "latticefrac: per Gauss point, tension only, eqs. 22-23), and so do the "
                            "convergence tests, so the curves agree only approximately.")
+            sp = q["seconds_per_iteration"]
+            out.append(f"Initial slope (first step): OOFEM {q['initial_slope'] * 1e-3:.4g} N/um, latticefrac "
+                       f"{o['initial_slope'] * 1e-3:.4g} N/um. OOFEM seconds per iteration over the steps: "
+                       f"{sp['min']:.2g} to {sp['max']:.2g} (median {sp['median']:.2g}); latticefrac on average "
+                       f"{o['seconds']['median'] / max(o['total_iterations'], 1):.2g}.")
             if q["steps_at_maxiter"]:
                 out.append(f"OOFEM hit maxiter in {q['steps_at_maxiter']} steps (\"Equilibrium reached\" is printed "
                            "anyway); those steps count as not converged unless their last force errors were "
@@ -691,12 +711,14 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sizes", default="2,1,0.5", help="min_distance of the elastic lattices, mm")
     p.add_argument("--repeat", type=int, default=3, help="runs of each elastic solve")
-    p.add_argument("--fracture-repeat", type=int, default=1, help="runs of each fracture run")
+    p.add_argument("--fracture-repeat", type=int, default=2, help="runs of each fracture run")
     p.add_argument("--rtolf", type=float, default=1e-3, help="OOFEM NRSolver relative force tolerance")
     p.add_argument("--maxiter", type=int, default=300, help="OOFEM NRSolver iterations per step")
     p.add_argument("--no-fracture", action="store_true")
     p.add_argument("--fracture-param", action="append", default=[], metavar="KEY=VALUE",
                    help="override a DirectTensionParams field (quick looks only)")
+    p.add_argument("--wait-idle", type=float, default=0, metavar="SECONDS",
+                   help="before each part, wait up to this long for other processes to go quiet")
     p.add_argument("--keep", metavar="DIR", help="write decks and logs here and keep them")
     p.add_argument("--json", metavar="PATH", help="also write the full result as JSON")
     p.add_argument("--no-readme", action="store_true", help="do not refresh benchmarks/README.md")
@@ -706,8 +728,16 @@ def main():
         oofem_fracture_child(*a.child_oofem_fracture)
         return
 
-    command = ".venv/bin/python benchmarks/bench_oofem.py" + "".join(
-        f" {shlex.quote(x)}" for x in sys.argv[1:] if x not in ("--no-readme",))
+    shown, skip = [], False
+    for x in sys.argv[1:]:  # the command that regenerates the table, less where the output goes
+        if skip or x == "--no-readme" or x.startswith(("--json=", "--keep=")):
+            skip = False
+            continue
+        if x in ("--json", "--keep"):
+            skip = True
+            continue
+        shown.append(shlex.quote(x))
+    command = " ".join([".venv/bin/python benchmarks/bench_oofem.py", *shown])
     overrides = dict(x.split("=", 1) for x in a.fracture_param)
     result = {"sizes": a.sizes}
     with contextlib.ExitStack() as stack:
@@ -719,9 +749,11 @@ def main():
             result["warm_up"] = warm_up()
             result["elastic"] = []
             for spacing in [float(x) for x in a.sizes.split(",") if x]:
+                wait_idle(a.wait_idle)
                 log(f"elastic, min_distance {spacing:g} mm")
                 result["elastic"].append(bench_elastic(spacing, a.repeat, workdir))
             if not a.no_fracture:
+                wait_idle(a.wait_idle)
                 result["fracture"] = bench_fracture(overrides, a.fracture_repeat, a.rtolf, a.maxiter, workdir)
     section = tables(result, command)
     print(section)

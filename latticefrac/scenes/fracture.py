@@ -93,29 +93,45 @@ def _check_law(p):
         raise InputError(f"parameter 'law': {p.law!r} is not one of {', '.join(LAWS)}")
 
 
-# ------------------------------------------------------------------------ tension bar, Figs 14-15
 @dataclass(frozen=True)
-class TensionParams:
-    width: float = param(10.0, "bar width, mm")
-    height: float = param(20.0, "bar height, mm (snap-back beyond G_f E_n / f_n^2)")
-    spacing: float = param(1.0, "particle spacing, mm (square lattice, boundary facets extended)")
-    weak_factor: float = param(0.95, "strength factor of the layer of vertical elements at mid-height")
+class FractureMaterialParams:
+    """Material, softening law and numerics shared by the fracture scenes."""
+
     normal_modulus: float = param(25000.0, "E_n, MPa")
     shear_modulus: float = param(20000.0, "E_s, MPa")
     tensile_strength: float = param(1.0, "f_n, MPa")
     fracture_energy: float = param(0.003, "G_f, N/mm")
     law: str = param("exponential", "softening law")
     opening: str = param("total", "w of the law: total jump (paper) or from-onset", choices=("total", "from-onset"))
-    final_displacement: float = param(0.02, "imposed displacement at the last step, mm")
-    steps: int = param(400, "uniform load steps")
     gauss_points: int = param(2, "Gauss points per facet", choices=(1, 2, 3))
     thickness: float = param(1.0, "out-of-plane thickness, mm")
     solver: str = param("auto", "linear solver", choices=SOLVERS)
 
     def __post_init__(self):
-        check_positive(self, "width", "height", "spacing", "weak_factor", "normal_modulus", "tensile_strength",
-                       "fracture_energy", "final_displacement", "steps", "thickness")
+        check_positive(self, "normal_modulus", "tensile_strength", "fracture_energy", "thickness")
+        ElasticMaterial(self.normal_modulus, self.shear_modulus)
         _check_law(self)
+
+    def material(self) -> ElasticMaterial:
+        return ElasticMaterial(self.normal_modulus, self.shear_modulus)
+
+    def softening(self):
+        return make_law(self.law, self.tensile_strength, self.fracture_energy, self.opening)
+
+
+# ------------------------------------------------------------------------ tension bar, Figs 14-15
+@dataclass(frozen=True)
+class TensionParams(FractureMaterialParams):
+    width: float = param(10.0, "bar width, mm")
+    height: float = param(20.0, "bar height, mm (snap-back beyond G_f E_n / f_n^2)")
+    spacing: float = param(1.0, "particle spacing, mm (square lattice, boundary facets extended)")
+    weak_factor: float = param(0.95, "strength factor of the layer of vertical elements at mid-height")
+    final_displacement: float = param(0.02, "imposed displacement at the last step, mm")
+    steps: int = param(400, "uniform load steps")
+
+    def __post_init__(self):
+        super().__post_init__()
+        check_positive(self, "width", "height", "spacing", "weak_factor", "final_displacement", "steps")
         if self.weak_factor > 1:
             raise InputError(f"parameter 'weak_factor' must be <= 1, got {self.weak_factor!r}")
 
@@ -131,9 +147,8 @@ def tension_problem(p: TensionParams):
     weak = vertical & (np.abs(y_mid - layer) < 1e-6 * p.height)
     bottom, top = lat.node_set("bottom"), lat.node_set("top")
     fixed = prescribe(bottom, 1).merged(prescribe(bottom[:1], 0))
-    law = make_law(p.law, p.tensile_strength, p.fracture_energy, p.opening)
     problem = fracture.FractureProblem(
-        lat, ElasticMaterial(p.normal_modulus, p.shear_modulus), law, fixed, 3 * top + 1,
+        lat, p.material(), p.softening(), fixed, 3 * top + 1,
         fracture.uniform_targets(p.final_displacement, p.steps), p.gauss_points,
         strength_factor=np.where(weak, p.weak_factor, 1.0))
     return problem, ny, weak
@@ -143,7 +158,7 @@ def tension_analytic(p: TensionParams, ny: int, imposed: np.ndarray) -> np.ndarr
     """Load of the bar with one cracking layer and an elastic remainder (N). Elastic up to the
     onset of the weak layer; after it, sigma = law(w) and imposed = (ny - 1) sigma L / E_n + w,
     solved for w by bisection (valid while there is no snap-back)."""
-    law = make_law(p.law, p.tensile_strength, p.fracture_energy, p.opening)
+    law = p.softening()
     length = p.height / ny
     f = p.tensile_strength * p.weak_factor
     w0 = f * length / p.normal_modulus
@@ -200,31 +215,21 @@ TENSION = Scene("tension-fracture", "Figs. 14-15: bar in uniaxial tension with a
 
 # ------------------------------------------------------------- double-edge-notched, Figs 16-18
 @dataclass(frozen=True)
-class PanelParams:
+class PanelParams(FractureMaterialParams):
     width: float = param(100.0, "panel width, mm")
     height: float = param(100.0, "panel height, mm")
     notch_depth: float = param(10.0, "depth of each edge notch, mm (0: no notch)")
     notch_width: float = param(2.0, "opening of each notch, mm")
     min_distance: float = param(2.0, "minimum distance of the Voronoi nodes, mm")
     seed: int = param(1, "random seed of the particle arrangement")
-    normal_modulus: float = param(25000.0, "E_n, MPa")
-    shear_modulus: float = param(20000.0, "E_s, MPa")
-    tensile_strength: float = param(1.0, "f_n, MPa")
-    fracture_energy: float = param(0.003, "G_f, N/mm")
-    law: str = param("exponential", "softening law")
-    opening: str = param("total", "w of the law: total jump (paper) or from-onset", choices=("total", "from-onset"))
     final_displacement: float = param(0.02, "imposed displacement of the top edge at the last step, mm")
     steps: int = param(200, "uniform load steps")
     top_platen: bool = param(True, "hold the top edge horizontally as well (a rigid platen)")
-    gauss_points: int = param(2, "Gauss points per facet", choices=(1, 2, 3))
-    thickness: float = param(1.0, "out-of-plane thickness, mm")
     stop_fraction: float = param(0.0, "stop when the load falls below this fraction of the peak (0: never)")
-    solver: str = param("auto", "linear solver", choices=SOLVERS)
 
     def __post_init__(self):
-        check_positive(self, "width", "height", "min_distance", "normal_modulus", "tensile_strength",
-                       "fracture_energy", "final_displacement", "steps", "thickness")
-        _check_law(self)
+        super().__post_init__()
+        check_positive(self, "width", "height", "min_distance", "final_displacement", "steps")
         if self.notch_depth < 0:
             raise InputError(f"parameter 'notch_depth' must be >= 0, got {self.notch_depth!r}")
 
@@ -237,9 +242,8 @@ def panel_problem(p: PanelParams):
     fixed = prescribe(bottom, 0).merged(prescribe(bottom, 1))
     if p.top_platen:
         fixed = fixed.merged(prescribe(top, 0))
-    law = make_law(p.law, p.tensile_strength, p.fracture_energy, p.opening)
     options = fracture.SecantOptions(stop_fraction=p.stop_fraction)
-    problem = fracture.FractureProblem(lat, ElasticMaterial(p.normal_modulus, p.shear_modulus), law, fixed,
+    problem = fracture.FractureProblem(lat, p.material(), p.softening(), fixed,
                                        3 * top + 1, fracture.uniform_targets(p.final_displacement, p.steps),
                                        p.gauss_points, options=options)
     return problem
@@ -293,31 +297,22 @@ DIRECT_TENSION = Scene("direct-tension", "The OOFEM comparison: 100 mm Voronoi p
 
 # ------------------------------------------------------------------- user meshes (gmsh .msh)
 @dataclass(frozen=True)
-class MeshParams:
+class MeshParams(FractureMaterialParams):
     mesh: str = param("", "path of a triangle/quad mesh meshio reads (gmsh .msh); particles are its dual cells")
     fixed: str = param("bottom", "node set held (gmsh physical line name, or bottom/top/left/right)")
     loaded: str = param("top", "node set moved by the imposed displacement")
     direction: str = param("y", "direction of the imposed displacement", choices=("x", "y"))
     hold_loaded_sideways: bool = param(True, "hold the loaded set in the other direction as well")
-    normal_modulus: float = param(25000.0, "E_n, MPa")
-    shear_modulus: float = param(20000.0, "E_s, MPa")
-    tensile_strength: float = param(1.0, "f_n, MPa")
-    fracture_energy: float = param(0.003, "G_f, N/mm")
-    law: str = param("exponential", "softening law")
     opening: str = param("total", "w of the law", choices=("total", "from-onset"))
     final_displacement: float = param(0.01, "imposed displacement at the last step, mm")
     steps: int = param(100, "uniform load steps")
     extend_boundary: bool = param(False, "extend boundary facets (Fig. 11)")
-    gauss_points: int = param(2, "Gauss points per facet", choices=(1, 2, 3))
-    thickness: float = param(1.0, "out-of-plane thickness, mm")
-    solver: str = param("auto", "linear solver", choices=SOLVERS)
 
     def __post_init__(self):
         if not self.mesh:
             raise InputError("parameter 'mesh' is required: the path of a .msh (or any mesh meshio reads)")
-        check_positive(self, "normal_modulus", "tensile_strength", "fracture_energy", "final_displacement",
-                       "steps", "thickness")
-        _check_law(self)
+        super().__post_init__()
+        check_positive(self, "final_displacement", "steps")
 
 
 def mesh_problem(p: MeshParams):
@@ -327,8 +322,7 @@ def mesh_problem(p: MeshParams):
     fixed = prescribe(fixed_nodes, 0).merged(prescribe(fixed_nodes, 1))
     if p.hold_loaded_sideways:
         fixed = fixed.merged(prescribe(loaded_nodes, 1 - axis))
-    law = make_law(p.law, p.tensile_strength, p.fracture_energy, p.opening)
-    return fracture.FractureProblem(lat, ElasticMaterial(p.normal_modulus, p.shear_modulus), law, fixed,
+    return fracture.FractureProblem(lat, p.material(), p.softening(), fixed,
                                     3 * loaded_nodes + axis, fracture.uniform_targets(p.final_displacement, p.steps),
                                     p.gauss_points)
 
