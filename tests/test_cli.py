@@ -119,3 +119,21 @@ def test_record_render_inspect_from_the_command_line(tmp_path, capsys):
     assert info["scene"] == "tension-fracture" and info["steps"] == 30 and info["blueprint"]
     assert main(["run", "beam", "--record", str(tmp_path / "b.rrd")]) == 2  # elastic: nothing to record
     assert main(["render", str(tmp_path / "missing.rrd"), "-o", str(png)]) == 2
+
+
+def test_warmup_compiles_serial_and_parallel_variants(capsys):
+    from latticefrac.kernels import assembly, element
+    from latticefrac.kernels.options import PARALLEL_MIN_WORK
+
+    assert main(["warmup"]) == 0
+    assert "kernels ready" in capsys.readouterr().out
+    import numba
+
+    for kernel in (element.element_stiffness, element.gauss_point_geometry, assembly.refill_block_rows,
+                   assembly.gather, assembly.fill_free_entries):
+        assert kernel.serial.signatures
+        if numba.config.NUMBA_NUM_THREADS > 1:
+            assert kernel.parallel.signatures
+    from latticefrac.kernels import options
+
+    assert options.PARALLEL_MIN_WORK == PARALLEL_MIN_WORK

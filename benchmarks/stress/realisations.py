@@ -1,0 +1,188 @@
+"""50 random Voronoi realisations of the double-edge-notched panel, each run to separation.
+
+Every run is checked for NaN/inf in every number of every step, for exceptions, and for
+non-converged steps left unreported (a run either converges at every step or ends with one
+non-converged step that carries a message); it must also reach separation (the load falls
+below ``stop_fraction`` of the peak before the last target). The spread of peak loads,
+dissipated energies, iterations and run times over the seeds is the table. JSON goes to
+results/realisations.json, the tables to README.md (unless --no-readme).
+
+    .venv/bin/python benchmarks/stress/realisations.py                 # seeds 0..49, about 2-4 min
+    .venv/bin/python benchmarks/stress/realisations.py --seeds 0-4 --no-readme
+
+Exit status 1 if any run has a NaN, an uncaught exception or an unreported non-convergence.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import common  # noqa: E402
+from common import fmt, md_table, shorten, stats  # noqa: E402
+
+from latticefrac.params import resolve  # noqa: E402
+from latticefrac.scenes import fracture as scenes  # noqa: E402
+
+
+def parse_seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        if "-" in part:
+            a, b = part.split("-")
+            out += list(range(int(a), int(b) + 1))
+        elif part:
+            out.append(int(part))
+    return out
+
+
+def panel_overrides(a, seed) -> dict:
+    return {"width": a.width, "height": a.height, "notch_depth": a.notch_depth, "notch_width": a.notch_width,
+            "min_distance": a.min_distance, "seed": seed, "final_displacement": a.final_displacement,
+            "steps": a.steps, "stop_fraction": a.stop_fraction, "solver": a.solver}
+
+
+def run_seed(a, seed) -> dict:
+    p = resolve(scenes.PanelParams, {k: str(v) for k, v in panel_overrides(a, seed).items()})
+    t0 = time.perf_counter()
+    generated = {}
+
+    def build():
+        problem = scenes.panel_problem(p)
+        generated["seconds"] = time.perf_counter() - t0
+        return problem
+
+    rec = common.attempt(build, solver=p.solver)
+    rec["seed"] = seed
+    rec["generate_seconds"] = generated.get("seconds")
+    ligament = (p.width - 2 * p.notch_depth) * p.thickness
+    rec["dissipated_over_gf_ligament"] = rec.get("dissipated_energy", np.nan) / (p.fracture_energy * ligament)
+    # separation: the run stopped on the load criterion before its last target
+    rec["separated"] = bool(rec["outcome"] == "ok" and rec["steps"] < p.steps
+                            and rec["final_load_over_peak"] < p.stop_fraction)
+    return rec
+
+
+def tables(result, command) -> str:
+    runs = result["runs"]
+    s = result["summary"]
+    cfg = result["config"]
+    out = [common.machine_line(result["machine"], result.get("load_average_after")),
+           "",
+           f"Regenerate: `{command}`",
+           "",
+           f"Panel {cfg['width']} x {cfg['height']} mm, notches {cfg['notch_depth']} x {cfg['notch_width']} mm, "
+           f"min_distance {cfg['min_distance']} mm, up to {cfg['steps']} steps to {cfg['final_displacement']} mm, "
+           f"stop below {cfg['stop_fraction']} of the peak, solver {cfg['solver']}; E_n 25000, E_s 20000 MPa, "
+           f"f_n 1 MPa, G_f 0.003 N/mm, exponential law. Wall time {result['wall_seconds']:.0f} s.",
+           "",
+           "### Health",
+           "",
+           md_table(["runs", "ok", "stopped (reported)", "errors", "BUG", "with NaN/inf", "unreported non-convergence",
+                     "separated", "ElementSizeWarning", "lattice notes"],
+                    [[s["runs"], s["ok"], s["stopped"], s["errors"], s["bugs"], s["with_nan"], s["unreported"],
+                      s["separated"], s["size_warnings"], s["with_lattice_notes"]]]),
+           "",
+           "### Spread over the seeds",
+           "",
+           "CV = std / mean (std with ddof 1).",
+           "",
+           md_table(["quantity", "mean", "std", "min", "max", "CV"],
+                    [[name, st.get("mean"), st.get("std"), st.get("min"), st.get("max"), st.get("cv")]
+                     for name, st in s["spread"].items()]),
+           ]
+    problems = [r for r in runs if r["outcome"] != "ok" or not r["separated"]]
+    if problems:
+        out += ["", "### Runs that did not simply converge and separate", "",
+                md_table(["seed", "outcome", "steps", "final load / peak", "message"],
+                         [[r["seed"], r["outcome"], r["steps"], r.get("final_load_over_peak"), shorten(r["message"], 200)]
+                          for r in problems])]
+    out += ["", "<details><summary>Per seed</summary>", "",
+            md_table(["seed", "particles", "outcome", "steps", "peak load N", "u at peak mm", "final / peak",
+                      "dissipated N mm", "/ (G_f lig.)", "iterations", "max it./step", "cut steps", "energy bal. err.",
+                      "max floor force N", "detached", "run s"],
+                     [[r["seed"], r.get("particles"), r["outcome"], r["steps"], r.get("peak_load"),
+                       r.get("displacement_at_peak"), r.get("final_load_over_peak"), r.get("dissipated_energy"),
+                       r.get("dissipated_over_gf_ligament"), r.get("total_iterations"), r.get("max_iterations_per_step"),
+                       r.get("cut_steps"), r.get("max_energy_balance_error"), r.get("max_floor_force"),
+                       r.get("detached_particles"), r.get("run_seconds")] for r in runs]),
+            "", "</details>"]
+    return "\n".join(out)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", default="0-49")
+    ap.add_argument("--width", type=float, default=50.0)
+    ap.add_argument("--height", type=float, default=50.0)
+    ap.add_argument("--notch-depth", type=float, default=5.0)
+    ap.add_argument("--notch-width", type=float, default=2.0)
+    ap.add_argument("--min-distance", type=float, default=2.5)
+    ap.add_argument("--final-displacement", type=float, default=0.05)
+    ap.add_argument("--steps", type=int, default=250)
+    ap.add_argument("--stop-fraction", type=float, default=0.02)
+    ap.add_argument("--solver", default="auto")
+    ap.add_argument("--out", default="realisations.json")
+    ap.add_argument("--no-readme", action="store_true")
+    a = ap.parse_args()
+    seeds = parse_seeds(a.seeds)
+    info = common.machine()
+    common.log(f"{len(seeds)} seeds; {common.machine_line(info)}")
+    t0 = time.perf_counter()
+    runs = []
+    for seed in seeds:
+        rec = run_seed(a, seed)
+        runs.append(rec)
+        common.log(f"seed {seed:3d}: {rec['outcome']:7s} {rec.get('particles', 0)} particles, {rec['steps']} steps, "
+                   f"peak {fmt(rec.get('peak_load'))} N, dissipated {fmt(rec.get('dissipated_energy'))} N mm, "
+                   f"{rec.get('total_iterations', 0)} iterations, {fmt(rec['wall_seconds'], 3)} s"
+                   + (f"  [{shorten(rec['message'], 120)}]" if rec["message"] else "")
+                   + ("" if rec["separated"] else "  NOT SEPARATED"))
+    wall = time.perf_counter() - t0
+    after = [round(x, 2) for x in os.getloadavg()]
+    spread_keys = [("peak load (N)", "peak_load"), ("displacement at peak (mm)", "displacement_at_peak"),
+                   ("dissipated energy (N mm)", "dissipated_energy"),
+                   ("dissipated / (G_f x ligament)", "dissipated_over_gf_ligament"),
+                   ("final load / peak", "final_load_over_peak"), ("steps", "steps"),
+                   ("secant iterations (run)", "total_iterations"), ("max iterations in a step", "max_iterations_per_step"),
+                   ("cut steps", "cut_steps"), ("max energy balance error", "max_energy_balance_error"),
+                   ("max floor force (N)", "max_floor_force"), ("particles", "particles"),
+                   ("run time (s)", "run_seconds"), ("generation time (s)", "generate_seconds")]
+    summary = {
+        "runs": len(runs),
+        "ok": sum(r["outcome"] == "ok" for r in runs),
+        "stopped": sum(r["outcome"] == "stopped" for r in runs),
+        "errors": sum(r["outcome"] == "error" for r in runs),
+        "bugs": sum(r["outcome"] == "BUG" for r in runs),
+        "with_nan": sum(bool(r["nan_steps"]) for r in runs),
+        "unreported": sum(bool(r["unreported_non_convergence"]) for r in runs),
+        "separated": sum(r["separated"] for r in runs),
+        "size_warnings": sum(r["element_size_warning"] for r in runs),
+        "with_lattice_notes": sum(bool(r.get("lattice_notes")) for r in runs),
+        "spread": {label: stats([r.get(key) for r in runs]) for label, key in spread_keys},
+    }
+    result = {"machine": info, "load_average_after": after, "config": vars(a), "wall_seconds": wall,
+              "summary": summary, "runs": [common.public(r) for r in runs]}
+    path = common.write_json(a.out, result)
+    command = ".venv/bin/python benchmarks/stress/realisations.py" + (
+        "" if a.seeds == "0-49" else f" --seeds {a.seeds}")
+    section = tables(result, command)
+    print(section)
+    if not a.no_readme:
+        common.write_readme_section("realisations", "Random realisations (`realisations.py`)", section)
+    common.log(f"wrote {path}")
+    hard = summary["bugs"] + summary["with_nan"] + summary["unreported"]
+    if hard:
+        common.log(f"FAILED: {summary['bugs']} BUG outcomes, {summary['with_nan']} runs with NaN, "
+                   f"{summary['unreported']} with unreported non-convergence")
+    sys.exit(1 if hard else 0)
+
+
+if __name__ == "__main__":
+    main()
