@@ -75,6 +75,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import peer_oofem  # noqa: E402  (tests/peer_oofem.py: the elastic deck writer, imported, not edited)
 
 MARK_START, MARK_END = "<!-- bench_oofem:start -->", "<!-- bench_oofem:end -->"
+PEERS_MD_PEAK = (317.0, 0.011)  # N, mm: the reference run's peak as ../shared/docs/peers.md quotes it
 E_N, E_S = 30000.0, 9000.0  # MPa, as in the fracture run
 TOP_DISPLACEMENT = 0.01  # mm, elastic problems
 SIDE = 100.0  # mm
@@ -177,7 +178,10 @@ def machine():
         commit = "?"
     import numba
 
+    from latticefrac import solvers
+
     return {"nproc": os.cpu_count(), "cpu": cpu,
+            "cholmod_single_thread_blas_below": getattr(solvers, "SINGLE_THREAD_BLAS_BELOW", None),
             "memory_gb": os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2**30,
             "python": platform.python_version(), "versions": versions, "commit": commit,
             "numba_threads": numba.get_num_threads(), "date": time.strftime("%Y-%m-%d %H:%M")}
@@ -592,7 +596,9 @@ def tables(result, command):
            + ", ".join(f"{k} {x}" for k, x in v.items())
            + f"; Numba threads {m['numba_threads']}; latticefrac {m['commit']}; {m['date']}; "
            f"load average {result['load_before']} before, {result['load_after']} after; whole run "
-           f"{result['wall_seconds']:.0f} s. Times are min / median; OOFEM runs single-threaded; "
+           f"{result['wall_seconds']:.0f} s. Times are min / median. OOFEM runs single-threaded; latticefrac "
+           f"runs its Numba kernels on {m['numba_threads']} threads and CHOLMOD on one BLAS thread below "
+           f"{m.get('cholmod_single_thread_blas_below') or '?'} unknowns (all sizes here); "
            "\"others\" is the CPU (cores) that other processes used during that part, averaged over its "
            "wall time: on 2 cores, anything above ~0.5 slows both codes.", ""]
 
@@ -659,7 +665,7 @@ def tables(result, command):
                     f"Peak load OOFEM / latticefrac {q['peak_load'] / o['peak_load']:.3g}.", ""]
             if a.get("common_steps"):
                 pre = a["pre_peak_max_abs_diff_over_peak"]
-                out.append(f"Curves over the {a['common_steps']} common converged steps: max |F_OOFEM - F_ours| / peak "
+                para(out, f"Curves over the {a['common_steps']} common converged steps: max |F_OOFEM - F_ours| / peak "
                            f"= {a['max_abs_diff_over_peak']:.3g} (at {a['at_displacement'] * 1e3:.4g} um: "
                            f"OOFEM {a['oofem_there']:.4g} N, latticefrac {a['ours_there']:.4g} N); mean "
                            f"{a['mean_abs_diff_over_peak']:.3g}; up to the first peak "
@@ -668,23 +674,31 @@ def tables(result, command):
                            "latticefrac: per Gauss point, tension only, eqs. 22-23), and so do the "
                            "convergence tests, so the curves agree only approximately.")
             sp = q["seconds_per_iteration"]
-            out.append(f"Initial slope (first step): OOFEM {q['initial_slope'] * 1e-3:.4g} N/um, latticefrac "
+            para(out, f"Initial slope (first step): OOFEM {q['initial_slope'] * 1e-3:.4g} N/um, latticefrac "
                        f"{o['initial_slope'] * 1e-3:.4g} N/um. OOFEM seconds per iteration over the steps: "
                        f"{sp['min']:.2g} to {sp['max']:.2g} (median {sp['median']:.2g}); latticefrac on average "
                        f"{o['seconds']['median'] / max(o['total_iterations'], 1):.2g}.")
+            ref_f, ref_u = PEERS_MD_PEAK
+            para(out, f"peers.md quotes a peak of {ref_f:g} N at {ref_u * 1e3:g} um for this run (302 iterations, "
+                       f"26 s); the elastic line of both codes here gives only "
+                       f"{q['initial_slope'] * ref_u:.0f} N at {ref_u * 1e3:g} um (damage only lowers it), so that figure "
+                       "cannot come from this deck; peers.md does not record the deck it used.")
             if q["steps_at_maxiter"]:
-                out.append(f"OOFEM hit maxiter in {q['steps_at_maxiter']} steps (\"Equilibrium reached\" is printed "
+                para(out, f"OOFEM hit maxiter in {q['steps_at_maxiter']} steps (\"Equilibrium reached\" is printed "
                            "anyway); those steps count as not converged unless their last force errors were "
                            "below rtolf.")
         else:
-            out.append("")
-            out.append("OOFEM fracture run failed: " + f["oofem_runs"][-1]["error"].replace("\n", " / "))
+            para(out, "OOFEM fracture run failed: " + f["oofem_runs"][-1]["error"].replace("\n", " / "))
         if f["ours_runs"][-1]["failure"]:
-            out.append(f"latticefrac stopped: {f['ours_runs'][-1]['failure']}")
+            para(out, f"latticefrac stopped: {f['ours_runs'][-1]['failure']}")
         if f["ours_runs"][-1]["warnings"]:
-            out.append(f"latticefrac warned: {f['ours_runs'][-1]['warnings'][0]}")
-        out.append("")
+            para(out, f"latticefrac warned: {f['ours_runs'][-1]['warnings'][0]}")
     return "\n".join(out).rstrip()
+
+
+def para(out, text):
+    """Append a paragraph (Markdown needs the blank line)."""
+    out += [text, ""]
 
 
 def _add(a, b):
