@@ -15,7 +15,8 @@ Fracture: the tension bar (Figs. 14-15, analytic curve) and a small double-edge-
 panel; peak load, dissipated energy at the last step and the load curve against a converged
 reference (4 x the finest step count, residual_tolerance 1e-6, CHOLMOD), as functions of the
 step count, the secant residual_tolerance and the solver. CHOLMOD runs the full steps x
-tolerance grid; AMG the cross through (100 steps, 1e-3) unless --amg-grid full.
+tolerance grid; AMG the cross through (100 steps, 1e-3) unless --amg-grid full. BLAS runs on
+one thread throughout.
 """
 
 from __future__ import annotations
@@ -450,6 +451,11 @@ def main():
         out = {"machine": machine(), "loadavg_before": loadavg(), "started": time.strftime("%Y-%m-%d %H:%M")}
         t0 = time.perf_counter()
         parts = a.part.split(",")
+        from threadpoolctl import threadpool_limits
+
+        # one BLAS thread throughout: CHOLMOD uses one below 200k unknowns anyway, and PyAMG's
+        # dense coarse solve (pinv) with spinning BLAS threads was 10x slower on this shared machine
+        threadpool_limits(limits=1, user_api="blas")
         if "elastic" in parts:
             rows = run_elastic([int(x) for x in a.divisions.split(",")], out)
             plot_elastic(rows, RESULTS / "accuracy_beam.png")
