@@ -18,7 +18,6 @@ import platform
 import time
 from pathlib import Path
 
-import numpy as np
 
 from latticefrac import fracture
 from latticefrac.params import parse_assignments, resolve

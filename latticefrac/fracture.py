@@ -272,7 +272,6 @@ class _Stepper:
         self.linear = make_solver(solver, len(self.free), rigid_body_modes(lat.nodes)[self.free], **solver_options)
         self.floor = problem.options.residual_ratio
         self.partial_assembly = partial_assembly
-        self.iterations = 0
         self.previous = None
 
     def secant_ratio(self, kappa):
