@@ -72,13 +72,25 @@ def beam_one(params, arrangement, divisions, max_repeat=3):
                    "youngs_modulus": constants.youngs_modulus, "poissons_ratio": constants.poissons_ratio,
                    "r_disp_percent": abs(ref - tip) / abs(ref) * 100.0, "solver": result.solver["name"],
                    "factor_seconds": result.solver.get("factor_seconds", 0.0)}
-            if not np.isfinite(out["r_disp_percent"]):
-                out["failed"] = "non-finite deflection"
+            flag_degenerate(out, params.normal_modulus)
         if sum(times) > 2.0:
             break
     out["seconds"] = min(times)
     out["runs"] = times
     return out
+
+
+def flag_degenerate(r, normal_modulus=1.0):
+    """Mark a model whose solve 'succeeded' on a singular matrix: CHOLMOD does not always
+    detect the zero pivot of a zero-energy mode, and the mode then carries the load."""
+    if "failed" in r:
+        return r
+    if not np.isfinite(r["r_disp_percent"]) or not np.isfinite(r["tip"]):
+        r["failed"] = "non-finite deflection"
+    elif r["youngs_modulus"] < 1e-6 * normal_modulus:
+        r["failed"] = (f"zero-energy mode: the identification solve returns E = {r['youngs_modulus']:.2g} MPa "
+                       f"(no error raised), R_disp {r['r_disp_percent']:.3g} %")
+    return r
 
 
 def beam_case(*a):
@@ -108,8 +120,8 @@ def run_elastic(divisions, out):
                     f"{r['dofs']} dofs, R_disp {r['r_disp_percent']:.3g} %, {r['seconds']:.3g} s"))
                 out["elastic"] = rows
                 save(out)
-                if "failed" in r:
-                    break  # a finer mesh has the same zero-energy modes
+                if "failed" in r and "dofs" not in r:
+                    break  # the solve raised: a finer mesh has the same zero-energy modes
     return rows
 
 
@@ -119,7 +131,8 @@ def elastic_thresholds(rows):
         for g in (1, 2, 3):
             ok = [r for r in rows if r["arrangement"] == arrangement and r["gauss_points"] == g and "failed" not in r]
             out[f"{arrangement}/{g}"] = {
-                str(t): min((r["seconds"] for r in ok if r["r_disp_percent"] <= t), default=None) for t in THRESHOLDS}
+                str(t): min(((r["seconds"], r["depth_divisions"], r["dofs"]) for r in ok if r["r_disp_percent"] <= t),
+                            default=None) for t in THRESHOLDS}
     return out
 
 
@@ -291,12 +304,15 @@ def plot_fracture(fr, path):
     import matplotlib.pyplot as plt
 
     names = list(fr)
-    fig, axes = plt.subplots(len(names), 2, figsize=(11, 4.2 * len(names)), squeeze=False)
+    from matplotlib.ticker import NullFormatter
+
+    fig, axes = plt.subplots(len(names), 3, figsize=(15, 4.2 * len(names)), squeeze=False)
     tol_colors = {1e-2: "C3", 1e-3: "C1", 1e-4: "C2", 1e-5: "C0"}
     for row, name in enumerate(names):
         runs = fr[name]["runs"]
         for col, (key, label) in enumerate((("peak_error_percent", "peak load error, %"),
-                                            ("energy_error_percent", "dissipated energy error, %"))):
+                                            ("energy_error_percent", "dissipated energy error, %"),
+                                            ("curve_error_percent", "load curve error, % of peak"))):
             ax = axes[row, col]
             floor = 1e-5
             for r in runs:
@@ -309,14 +325,15 @@ def plot_fracture(fr, path):
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.set_xlabel("wall time, s")
-            ax.set_ylabel(label)
+            ax.set_ylabel(label + f" (below {floor:g}: drawn at {floor:g})")
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_title(f"{name} ({fr[name]['particles']} particles)")
             ax.grid(True, which="both", alpha=0.3)
         handles = [plt.Line2D([], [], ls="", marker="o", color=c, label=f"tol {t:g}") for t, c in tol_colors.items()]
         handles += [plt.Line2D([], [], ls="", marker="o", color="0.4", label="cholmod"),
                     plt.Line2D([], [], ls="", marker="x", color="0.4", label="amg"),
                     plt.Line2D([], [], color="k", alpha=0.35, lw=2, label="Pareto front")]
-        axes[row, 1].legend(handles=handles, fontsize=7, title="marker size ~ steps", title_fontsize=7)
+        axes[row, 2].legend(handles=handles, fontsize=7, title="marker size ~ steps", title_fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -339,16 +356,21 @@ def fmt_e(x):
     return f"{x:.2g}" if x < 0.01 else f"{x:.3g}"
 
 
-def tables(out, command):
+def tables(out, command=None):
     m = out["machine"]
     v = m["versions"]
     lines = [f"Machine: {m['nproc']} x {m['cpu']}, {m['memory_gb']:.0f} GiB; Python {m['python']}, numpy "
              f"{v['numpy']}, scipy {v['scipy']}, numba {v['numba']}, pyamg {v['pyamg']}, scikit-sparse "
              f"{v['scikit-sparse']}; Numba threading layer {m['numba_threading_layer']} "
-             f"({m['numba_default_threads']} threads); latticefrac {m['commit']}; {m['date']}; load average "
-             f"{out['loadavg_before']} before, {out.get('loadavg_after')} after (2 cores: the machine was "
-             f"shared, so wall times carry noise of up to 2x; the errors are deterministic).", "",
-             f"Regenerate: `{command}`", ""]
+             f"({m['numba_default_threads']} threads); BLAS on one thread; latticefrac {m['commit']}. The machine "
+             f"was shared with other benchmark jobs (load averages below, on 2 cores), so wall times carry noise "
+             f"of up to 2x or more; the errors are deterministic.", ""]
+    for part in ("elastic", "fracture"):
+        r = out.get("parts", {}).get(part)
+        if r:
+            lines.append(f"- {part}: `{r['command']}` ({r['date']}, {r['wall_seconds']:.0f} s; load average "
+                         f"{r['loadavg_before']} before, {r['loadavg_after']} after)")
+    lines.append("")
     if "elastic" in out:
         rows = out["elastic"]
         lines += ["### Elastic: cantilever (Fig. 13), R_disp against DOF and wall time", "",
@@ -358,8 +380,9 @@ def tables(out, command):
                   "|---|---|---|---|---|---|---|---|"]
         for r in rows:
             if "failed" in r:
-                lines.append(f"| {r['arrangement']} | {r['gauss_points']} | {r['depth_divisions']} | - | - | "
-                             f"solve fails: {r['failed'][:90]} | - | {r['loadavg'][0]} |")
+                lines.append(f"| {r['arrangement']} | {r['gauss_points']} | {r['depth_divisions']} | "
+                             f"{r.get('particles', '-')} | {r.get('dofs', '-')} | fails: {r['failed'][:140]} | "
+                             f"{fmt_s(r['seconds'])} | {r['loadavg'][0]} |")
             else:
                 lines.append(f"| {r['arrangement']} | {r['gauss_points']} | {r['depth_divisions']} | {r['particles']} "
                              f"| {r['dofs']} | {fmt_e(r['r_disp_percent'])} | {fmt_s(r['seconds'])} | {r['loadavg'][0]} |")
@@ -367,7 +390,8 @@ def tables(out, command):
         lines += ["", "Smallest wall time reaching an error (\"-\": not reached by the meshes run, or the solve fails):",
                   "", "| arrangement / GP | <= 10 % | <= 5 % | <= 1 % |", "|---|---|---|---|"]
         for key, d in th.items():
-            lines.append(f"| {key} | {fmt_s(d['10.0'])} | {fmt_s(d['5.0'])} | {fmt_s(d['1.0'])} |")
+            cell = lambda c: "-" if c is None else f"{fmt_s(c[0])} (D/{c[1]}, {c[2]} DOF)"  # noqa: E731
+            lines.append(f"| {key} | {cell(d['10.0'])} | {cell(d['5.0'])} | {cell(d['1.0'])} |")
         lines.append("")
     if "fracture" in out:
         for name, e in out["fracture"].items():
@@ -383,19 +407,27 @@ def tables(out, command):
                       f"{fmt_e(chk.get('curve_error_percent', 0))} % (curve)."]
             if "analytic" in e:
                 a, rv = e["analytic"], e["reference_vs_analytic"]
-                lines.append(f"Analytic (one cracking layer, `tension_analytic`): peak {a['peak_load']:.6g} N, "
-                             f"dissipation of the weak layer {a['dissipated_energy']:.6g} N mm; the reference "
-                             f"is off by {fmt_e(rv['peak_error_percent'])} % (peak), "
-                             f"{fmt_e(rv['energy_error_percent'])} % (energy), "
-                             f"{fmt_e(rv['curve_error_percent'])} % (curve, of the peak): a discretisation "
-                             f"error that no step count or tolerance removes.")
-            lines += ["", "Errors against the reference (curve: max |F - F_ref| over the steps / peak).", "",
-                      "| solver | steps | tol | peak err % | energy err % | curve err % | iterations | wall | converged | load avg |",
-                      "|---|---|---|---|---|---|---|---|---|---|"]
+                lines.append(f"Analytic (one cracking layer, `tension_analytic`): peak {a['peak_load']:.6g} N (at "
+                             f"onset), dissipation of the weak layer at the last step {a['dissipated_energy']:.6g} N mm. "
+                             f"The reference follows the analytic curve at its own steps to "
+                             f"{fmt_e(rv['curve_error_percent'])} % of the peak and dissipates the same energy to "
+                             f"{fmt_e(rv['energy_error_percent'])} %; its peak is {fmt_e(rv['peak_error_percent'])} % "
+                             f"below the analytic one only because the load drops steeply right after onset and "
+                             f"the exact onset displacement falls between steps. The peak error of uniform steps "
+                             f"is a sampling error: it depends on where the step grid falls, not on the solution.")
+            an = "analytic" in e
+            lines += ["", "Errors against the reference (curve: max |F - F_ref| over the steps / peak"
+                      + ("; analytic curve: the same against `tension_analytic` at the run's steps" if an else "")
+                      + "). Iterations: secant iterations of the whole run (a cost measure free of the machine's noise).", "",
+                      "| solver | steps | tol | peak err % | energy err % | curve err % |" + (" analytic curve err % |" if an else "")
+                      + " iterations | wall | converged | load avg |",
+                      "|---|---|---|---|---|---|" + ("---|" if an else "") + "---|---|---|---|"]
             for r in e["runs"]:
                 lines.append(f"| {r['solver']} | {r['steps']} | {r['residual_tolerance']:g} | "
                              f"{fmt_e(r['peak_error_percent'])} | {fmt_e(r['energy_error_percent'])} | "
-                             f"{fmt_e(r['curve_error_percent'])} | {r['iterations']} | {fmt_s(r['seconds'])} | "
+                             f"{fmt_e(r['curve_error_percent'])} | "
+                             + (f"{fmt_e(r['vs_analytic']['curve_error_percent'])} | " if an else "")
+                             + f"{r['iterations']} | {fmt_s(r['seconds'])} | "
                              f"{'yes' if r['converged'] else 'NO'} | {r['loadavg'][0]} |")
             lines.append("")
         lines.append("Pareto plot (error against wall time): `results/accuracy_fracture.png`.")
@@ -405,15 +437,21 @@ def tables(out, command):
     return "\n".join(lines)
 
 
+SECTION_HEAD = '## Accuracy against cost (`bench_accuracy.py`)'
+SECTION_INTRO = ('Error against wall time: the elastic cantilever of Figs. 12-13 (R_disp against DOF and time, square and triangular, 1-3 Gauss points) and the fracture numerics (step count, secant `residual_tolerance`, CHOLMOD against AMG) on the tension bar and a small double-edge-notched panel, against a converged reference. Plots: `results/accuracy_beam.png`, `results/accuracy_fracture.png`; data: `results/accuracy.json`.')
+
+
 def write_readme(section):
+    """Replace the text between the markers, or append the marked block at the end; nothing
+    outside the markers is touched (other scripts own the other sections)."""
     path = HERE / "README.md"
     text = path.read_text()
-    block = f"{MARK_START}\n{section}\n{MARK_END}"
+    block = f"{MARK_START}\n{SECTION_HEAD}\n\n{SECTION_INTRO}\n\n{section}\n{MARK_END}"
     if MARK_START in text and MARK_END in text:
-        head, rest = text.split(MARK_START, 1)
-        text = head + block + rest.split(MARK_END, 1)[1]
+        before, rest = text.split(MARK_START, 1)
+        text = before + block + rest.split(MARK_END, 1)[1]
     else:
-        text = text.rstrip() + "\n\n## Accuracy against cost (`bench_accuracy.py`)\n\n" + block + "\n"
+        text = text.rstrip() + "\n\n" + block + "\n"
     path.write_text(text)
 
 
@@ -436,6 +474,7 @@ def main():
     ap.add_argument("--amg-grid", default="cross", choices=("cross", "full"))
     ap.add_argument("--out", default=str(RESULTS / "accuracy.json"))
     ap.add_argument("--no-readme", action="store_true")
+    ap.add_argument("--merge", action="store_true", help="keep the other part's results already in --out")
     ap.add_argument("--report-only", action="store_true", help="rewrite the README section from --out")
     ap.add_argument("--conclusions", default="", help="a file whose text goes under 'What the data support'")
     a = ap.parse_args()
@@ -443,34 +482,42 @@ def main():
     command = ".venv/bin/python benchmarks/bench_accuracy.py" + "".join(
         f" --{k.replace('_', '-')} {getattr(a, k)}" for k in ("part", "divisions", "steps", "tolerances", "solvers",
                                                                "scenes", "amg_grid")
-        if getattr(a, k) != ap.get_default(k))
+        if getattr(a, k) != ap.get_default(k)) + (" --merge" if a.merge else "")
     if a.report_only:
         out = json.loads(Path(a.out).read_text())
+        for r in out.get("elastic", []):
+            flag_degenerate(r)
+        if "elastic" in out:
+            plot_elastic(out["elastic"], RESULTS / "accuracy_beam.png")
+        if "fracture" in out:
+            plot_fracture(out["fracture"], RESULTS / "accuracy_fracture.png")
     else:
         OUT["path"] = a.out
-        out = {"machine": machine(), "loadavg_before": loadavg(), "started": time.strftime("%Y-%m-%d %H:%M")}
-        t0 = time.perf_counter()
-        parts = a.part.split(",")
+        out = json.loads(Path(a.out).read_text()) if (a.merge and Path(a.out).exists()) else {}
+        out["machine"] = machine()
+        out.setdefault("parts", {})
         from threadpoolctl import threadpool_limits
 
         # one BLAS thread throughout: CHOLMOD uses one below 200k unknowns anyway, and PyAMG's
         # dense coarse solve (pinv) with spinning BLAS threads was 10x slower on this shared machine
         threadpool_limits(limits=1, user_api="blas")
-        if "elastic" in parts:
-            rows = run_elastic([int(x) for x in a.divisions.split(",")], out)
-            plot_elastic(rows, RESULTS / "accuracy_beam.png")
-        if "fracture" in parts:
-            fr = run_fracture(a.scenes.split(","), [int(x) for x in a.steps.split(",")],
-                              [float(x) for x in a.tolerances.split(",")], a.solvers.split(","), a.amg_grid, out)
-            plot_fracture(fr, RESULTS / "accuracy_fracture.png")
-        out["loadavg_after"] = loadavg()
-        out["wall_seconds"] = time.perf_counter() - t0
-        out["command"] = command
-        save(out)
+        for part in a.part.split(","):
+            t0, before, date = time.perf_counter(), loadavg(), time.strftime("%Y-%m-%d %H:%M")
+            if part == "elastic":
+                rows = run_elastic([int(x) for x in a.divisions.split(",")], out)
+                plot_elastic(rows, RESULTS / "accuracy_beam.png")
+            elif part == "fracture":
+                out["fracture"] = {}
+                fr = run_fracture(a.scenes.split(","), [int(x) for x in a.steps.split(",")],
+                                  [float(x) for x in a.tolerances.split(",")], a.solvers.split(","), a.amg_grid, out)
+                plot_fracture(fr, RESULTS / "accuracy_fracture.png")
+            out["parts"][part] = {"command": command, "date": date, "loadavg_before": before,
+                                  "loadavg_after": loadavg(), "wall_seconds": time.perf_counter() - t0}
+            save(out)
     if a.conclusions:
         out["conclusions"] = Path(a.conclusions).read_text().strip()
         Path(a.out).write_text(json.dumps(out, indent=1, default=float))
-    section = tables(out, out.get("command", command))
+    section = tables(out, command)
     print(section)
     if not a.no_readme:
         write_readme(section)

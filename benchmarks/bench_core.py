@@ -450,7 +450,7 @@ def tables(result, command):
             out.append(f"| {r['particles']} | {t} vs {t0} | " + " | ".join(cells) + " |")
 
     w = result["warmup"]
-    names = [k for k in w["compile"] if k not in ("error", "wall_seconds")]
+    names = [k for k in w["compile"] if k not in ("error", "wall_seconds", "other_cpu_cores")]
     out += ["", "### JIT warm-up (first call on a 50-particle lattice, fresh process)", "", regen, "",
             "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for label, key in (("empty Numba cache (compile)", "compile"), ("cache load", "cache_load")):

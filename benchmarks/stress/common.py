@@ -65,7 +65,7 @@ def check_steps(steps) -> dict:
     if steps and not steps[-1].converged and not steps[-1].message.strip():
         unreported.append(steps[-1].step)
     return {"nan_steps": nan, "non_converged_steps": failed, "unreported_non_convergence": unreported,
-            "all_converged": not failed, "message": next((s.message for s in steps if not s.converged), "")}
+            "all_converged": not failed, "step_message": next((s.message for s in steps if not s.converged), "")}
 
 
 def curve_numbers(steps) -> dict:
@@ -136,7 +136,7 @@ def attempt(build, solver="auto", keep_steps=False, **run_options) -> dict:
             out["message"] = f"non-converged steps without a message: {health['unreported_non_convergence']}"
         elif not health["all_converged"]:
             out["outcome"] = "stopped"
-            out["message"] = health["message"]
+            out["message"] = health["step_message"]
         else:
             out["outcome"] = "ok"
     elif out["outcome"] == "error" and health["nan_steps"]:
