@@ -13,7 +13,7 @@ import numpy as np
 
 from latticefrac import static
 from latticefrac.constraints import prescribe
-from latticefrac.errors import InputError
+from latticefrac.errors import InputError, SolverError
 from latticefrac.lattice import Lattice
 from latticefrac.problem import ElasticMaterial, Problem
 
@@ -57,6 +57,11 @@ def identify_elastic_constants(lattice: Lattice, material: ElasticMaterial, gaus
     result = static.solve(Problem(lattice, material, gauss_points, supports, loaded=3 * moved + axis), solver=solver,
                           stresses=False)
     youngs = result.load / (width * lattice.thickness * strain)
+    if not youngs > 1e-8 * material.normal_modulus:
+        raise SolverError(
+            f"the arrangement carries no load under uniaxial stretch (E = {youngs:.3g} MPa): a zero-energy "
+            f"mode takes up the stretch; with {gauss_points} Gauss point(s) a non-triangular arrangement has "
+            "spurious modes (Table 1), use gauss_points = 2")
     u = result.displacement
     lo, hi = lattice.node_set(side_lo), lattice.node_set(side_hi)
     lateral = (u[3 * hi + side].mean() - u[3 * lo + side].mean()) / width

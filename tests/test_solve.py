@@ -125,3 +125,14 @@ def test_identified_constants_of_square_lattice():
     # extended square lattice: the members carry the stretch alone, 11 full facets over width 10
     assert c.youngs_modulus == pytest.approx(2.0 * 11 / 10, rel=1e-10)
     assert c.poissons_ratio == pytest.approx(0.0, abs=1e-10)
+
+
+def test_identification_refuses_an_arrangement_with_a_zero_energy_mode():
+    from latticefrac.errors import SolverError
+    from latticefrac.identify import identify_elastic_constants
+
+    lat = generate.square_lattice(50.0, 10.0, 5, 1)
+    with pytest.raises(SolverError, match="zero-energy mode"):
+        identify_elastic_constants(lat, ElasticMaterial(1.0, 1.0), gauss_points=1, direction="x")
+    c = identify_elastic_constants(lat, ElasticMaterial(1.0, 1.0), gauss_points=2, direction="x")
+    assert c.youngs_modulus > 0.5
