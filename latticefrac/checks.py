@@ -10,6 +10,9 @@ from scipy.spatial import cKDTree
 from latticefrac.errors import GeometryError
 
 
+NEAR_COINCIDENT = 1e-4  # shortest admissible member, relative to the median member length
+
+
 def _show(ids, limit=8) -> str:
     ids = [int(i) for i in np.asarray(ids).ravel()]
     head = ", ".join(str(i) for i in ids[:limit])
@@ -77,6 +80,15 @@ def check_lattice(nodes, elements, facets, thickness) -> None:
     short = np.where(member_length <= tol)[0]
     if len(short):
         raise GeometryError(f"zero-length members: elements {_show(short)}")
+    # nearly coincident points: a member this short is a spring of stiffness ~1/L that ruins
+    # the conditioning (and is no particle model); refuse rather than solve badly
+    median = float(np.median(member_length))
+    tiny = np.where(member_length < NEAR_COINCIDENT * median)[0]
+    if len(tiny):
+        raise GeometryError(f"members shorter than {NEAR_COINCIDENT:g} x the median member length "
+                            f"({median:.3g} mm), from nearly coincident points: elements {_show(tiny)} "
+                            f"(node pairs {'; '.join(f'{a}-{b}' for a, b in elements[tiny[:8]])}); "
+                            "merge or move these points")
     facet_vec = facets[:, 1] - facets[:, 0]
     facet_length = np.hypot(facet_vec[:, 0], facet_vec[:, 1])
     flat = np.where(facet_length <= tol)[0]

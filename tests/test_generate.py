@@ -156,3 +156,9 @@ def test_domain_with_a_hole():
     rim = lat.node_set("boundary")
     on_rim = (np.abs(lat.nodes[rim, 0] - 8.0) < 1e-9) & (lat.nodes[rim, 1] >= 3.0) & (lat.nodes[rim, 1] <= 7.0)
     assert on_rim.sum() >= 4
+
+
+def test_nearly_coincident_points_are_refused_by_name():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.5, 0.5], [0.5 + 1e-7, 0.5]])
+    with pytest.raises(GeometryError, match=r"nearly coincident points: .*(4-5|5-4)"):
+        generate.lattice_from_points(pts, generate.rectangle(1.0, 1.0))

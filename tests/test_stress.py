@@ -1,0 +1,134 @@
+"""Numerical stress tests, small subset (benchmarks/stress/ has the full runs and tables):
+random realisations stay finite and converge, extreme shear ratios run, nearly coincident
+points are rejected, the residual stiffness floor does not move the peak, and results do not
+depend on the thread count or on the run."""
+
+import dataclasses
+
+import numba
+import numpy as np
+import pytest
+
+from latticefrac import fracture, generate
+from latticefrac.constraints import prescribe
+from latticefrac.errors import GeometryError
+from latticefrac.kernels import options as kernel_options
+from latticefrac.params import resolve
+from latticefrac.scenes import fracture as scenes
+
+TINY = {"width": "20", "height": "20", "notch_depth": "3", "min_distance": "2.5", "final_displacement": "0.04",
+        "steps": "80", "stop_fraction": "0.02"}
+FIELDS = ("displacement", "jump", "stress", "damage", "kappa")
+
+
+def tiny_panel(**overrides):
+    return scenes.panel_problem(resolve(scenes.PanelParams, {**TINY, **{k: str(v) for k, v in overrides.items()}}))
+
+
+def assert_finite(steps):
+    for s in steps:
+        for name in FIELDS:
+            assert np.isfinite(getattr(s, name)).all(), (s.step, name)
+        for name in ("load", "floor_force", "external_work", "stored_energy", "dissipated_energy"):
+            assert np.isfinite(getattr(s, name)), (s.step, name)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_realisations_stay_finite_and_converge(seed):
+    steps = list(fracture.run(tiny_panel(seed=seed)))
+    assert_finite(steps)
+    assert all(s.converged for s in steps), [s.message for s in steps if not s.converged]
+    loads = np.array([s.load for s in steps])
+    assert loads.max() > 0
+    assert steps[-1].load < 0.05 * loads.max()  # (nearly) separated
+
+
+def test_shear_to_normal_ratio_ten_runs():
+    steps = list(fracture.run(tiny_panel(shear_modulus=250000.0)))
+    assert_finite(steps)
+    assert all(s.converged for s in steps)
+    assert max(s.load for s in steps) > 0
+
+
+def test_zero_shear_modulus_runs_once_rotations_are_held():
+    problem = tiny_panel(shear_modulus=0.0)
+    # with E_s = 0 a uniform rotation of every particle strains no spring: the panel's
+    # supports hold translations only, and the run stops at once saying so
+    first = list(fracture.run(problem))
+    assert len(first) == 1 and not first[0].converged
+    assert "not positive definite" in first[0].message or "mechanism" in first[0].message
+    bottom = problem.lattice.node_set("bottom")
+    held = dataclasses.replace(problem, fixed=problem.fixed.merged(prescribe(bottom, 2)))
+    steps = list(fracture.run(held))
+    assert_finite(steps)
+    assert all(s.converged for s in steps)
+    assert max(s.load for s in steps) > 0 and steps[-1].cracked_gauss_points > 0
+
+
+def _points_with_near_pair(gap):
+    domain = generate.rectangle(10.0, 10.0)
+    pts = generate.poisson_disk_points(domain, 1.0, 0)
+    return np.vstack([pts, pts[10] + [gap, 0.0]]), domain
+
+
+def test_coincident_points_give_a_clear_geometry_error():
+    pts, domain = _points_with_near_pair(1e-9)
+    with pytest.raises(GeometryError, match="duplicate points"):
+        generate.lattice_from_points(pts, domain)
+
+
+def test_nearly_coincident_points_are_rejected_or_removed():
+    pts, domain = _points_with_near_pair(1e-7)
+    try:
+        lattice = generate.lattice_from_points(pts, domain)
+    except GeometryError:
+        return
+    assert lattice.n_nodes < len(pts) and lattice.notes
+
+
+def test_residual_floor_1e9_against_1e12_leaves_the_peak():
+    problem = tiny_panel()
+    peaks = {}
+    for floor in (1e-9, 1e-12):
+        options = dataclasses.replace(problem.options, residual_ratio=floor)
+        steps = list(fracture.run(dataclasses.replace(problem, options=options)))
+        assert_finite(steps)
+        peaks[floor] = max(s.load for s in steps)
+    assert abs(peaks[1e-9] - peaks[1e-12]) <= 1e-6 * peaks[1e-12]
+
+
+def _run_arrays(problem):
+    steps = list(fracture.run(problem))
+    return [s.load for s in steps], [{name: getattr(s, name).copy() for name in FIELDS} for s in steps]
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 Numba threads")
+def test_one_and_two_threads_agree_with_every_kernel_parallel():
+    problem = tiny_panel(final_displacement=0.004, steps=4)
+    threads, min_work = numba.get_num_threads(), kernel_options.PARALLEL_MIN_WORK
+    try:
+        kernel_options.PARALLEL_MIN_WORK = 0
+        numba.set_num_threads(1)
+        loads1, arrays1 = _run_arrays(problem)
+        numba.set_num_threads(2)
+        loads2, arrays2 = _run_arrays(problem)
+    finally:
+        kernel_options.PARALLEL_MIN_WORK = min_work
+        numba.set_num_threads(threads)
+    assert len(loads1) == len(loads2) == 4
+    np.testing.assert_allclose(loads2, loads1, rtol=1e-10, atol=0)
+    for a, b in zip(arrays1, arrays2):
+        for name in ("displacement", "kappa"):
+            scale = np.abs(a[name]).max()
+            assert np.abs(a[name] - b[name]).max() <= 1e-10 * scale, name
+    assert arrays1[-1]["kappa"].max() > 0
+
+
+def test_same_run_twice_gives_identical_arrays():
+    problem = tiny_panel(seed=4)
+    loads1, arrays1 = _run_arrays(problem)
+    loads2, arrays2 = _run_arrays(tiny_panel(seed=4))
+    assert loads1 == loads2
+    for a, b in zip(arrays1, arrays2):
+        for name in FIELDS:
+            assert a[name].tobytes() == b[name].tobytes(), name
