@@ -201,11 +201,11 @@ def run_tension(p: TensionParams, progress=None, observers=()) -> SceneResult:
         "law_separation_work_times_area": float(law.separation_work(w0, f)) * crack_area,
         "snap_back_length": snap_back_length,
     }
-    return SceneResult(summarize(problem, steps, wall, _solver_stats(steps, stats, p.solver), extra),
+    return SceneResult(summarize(problem, steps, wall, _solver_stats(stats, p.solver), extra),
                        {"steps": steps, "problem": problem})
 
 
-def _solver_stats(steps, stats, requested):
+def _solver_stats(stats, requested):
     return {"requested": requested, **stats}
 
 
@@ -268,7 +268,7 @@ def run_panel(p: PanelParams, progress=None, observers=()) -> SceneResult:
     name = "direct-tension" if isinstance(p, DirectTensionParams) else "double-edge-notched"
     steps, stats, wall = execute(problem, p.solver, progress, observers, {"scene": name, "parameters": as_dict(p)})
     extra = {"cracked_elements_near_notch_tips": cracks_at_notches(problem, steps[-1], p) if steps else {}}
-    return SceneResult(summarize(problem, steps, wall, _solver_stats(steps, stats, p.solver), extra),
+    return SceneResult(summarize(problem, steps, wall, _solver_stats(stats, p.solver), extra),
                        {"steps": steps, "problem": problem})
 
 
@@ -333,7 +333,7 @@ def run_mesh(p: MeshParams, progress=None, observers=()) -> SceneResult:
     except KeyError as exc:
         raise InputError(str(exc).strip('"')) from None
     steps, stats, wall = execute(problem, p.solver, progress, observers, {"scene": "mesh-fracture", "parameters": as_dict(p)})
-    return SceneResult(summarize(problem, steps, wall, _solver_stats(steps, stats, p.solver)),
+    return SceneResult(summarize(problem, steps, wall, _solver_stats(stats, p.solver)),
                        {"steps": steps, "problem": problem})
 
 
