@@ -4,8 +4,8 @@
         [--repeat 3] [--out benchmarks/results/core.json] [--no-readme] [--wait-idle SECONDS]
 
 Random Voronoi lattices (square, min_distance 1, seed 1, boundary nodes), 2 Gauss points, bottom
-fixed in u and v, top displaced in v. Each size runs in its own subprocess (so ru_maxrss is per
-size); inside it every measurement is repeated --repeat times on each thread count (Numba threads
+fixed in u and v, top displaced in v. Each size runs in its own subprocess (so the peak RSS is
+per size); inside it every measurement is repeated --repeat times on each thread count (Numba threads
 via numba.set_num_threads; BLAS threads for CHOLMOD, one BLAS thread for the serial spsolve and
 AMG-CG). JIT warm-up (compile with an empty Numba cache, then cache load) is measured apart in two
 fresh processes. Results go to JSON and to a table section of benchmarks/README.md.
@@ -55,7 +55,7 @@ def summary(times):
 @contextlib.contextmanager
 def peak_rss(record, name):
     """record[name] = the resident-set high-water mark (GB) during the block: Linux resets
-    VmHWM when 5 is written to /proc/self/clear_refs. ru_maxrss cannot be reset."""
+    VmHWM (and with it ru_maxrss) when 5 is written to /proc/self/clear_refs."""
     with open("/proc/self/clear_refs", "w") as f:
         f.write("5")
     yield
@@ -277,7 +277,10 @@ def run_size(particles, threads, repeat):
             log(f"{particles}: spsolve done")
         with peak_rss(rss, "amg"):
             res["amg"] = bench_amg(kff, rhs, rigid_body_modes(lat.nodes)[free], repeat)
-    rss["whole_run"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # kB on Linux
+    # clear_refs resets ru_maxrss too (getrusage reports the mm's high-water mark): the size's
+    # peak is the highest phase peak, which covers all but the tiny warm-up
+    rss["ru_maxrss_last_phase"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # kB
+    rss["whole_run"] = max(rss.values())
     res["wall_seconds"] = time.perf_counter() - wall0
     return res
 
@@ -381,9 +384,10 @@ def tables(result, command):
 
     phases = ("generate", "pattern_kernels_refill", "numpy_coo", "cholmod", "spsolve", "amg")
     out += ["### Sizes, generation and memory", "", regen, "",
-            "Peak RSS: ru_maxrss of the size's process; by phase: the VmHWM high-water mark during "
-            "generation / pattern + kernels + refill / NumPy COO / CHOLMOD / spsolve / AMG (GB, "
-            "including what earlier phases still hold: lattice, matrix).", "",
+            "By phase: the resident-set high-water mark (VmHWM, reset per phase) during generation / "
+            "pattern + kernels + refill / NumPy COO / CHOLMOD / spsolve / AMG, in GB, including what "
+            "earlier phases still hold (lattice, matrix); peak RSS: the highest of them, i.e. the "
+            "size's ru_maxrss (one process per size).", "",
             "| target | particles | elements | free DOF | nnz (free) | generate | peak RSS | by phase | "
             "wall (all runs) | CPU used by others |",
             "|---|---|---|---|---|---|---|---|---|---|"]

@@ -47,7 +47,9 @@ def build_pattern(lattice: Lattice) -> Pattern:
     m = len(el)
     i, j = el[:, 0], el[:, 1]
     diag = np.arange(n, dtype=np.int64)
-    keys = np.unique(np.concatenate([i * n + j, j * n + i, diag * n + diag]))
+    # sort + neighbour mask: np.unique took 6-8 s for the 7M distinct keys of 1M particles
+    keys = np.sort(np.concatenate([i * n + j, j * n + i, diag * n + diag]))
+    keys = keys[np.concatenate([[True], keys[1:] != keys[:-1]])]
     rows = keys // n
     node_cols = keys - rows * n
     node_ptr = np.zeros(n + 1, dtype=np.int64)

@@ -359,6 +359,12 @@ class _Stepper:
         reactions = self.full @ u
         load = float(reactions[self.loaded] @ self.problem.pattern)
         self.external_work += 0.5 * (load + self.load) * (lam - self.lam)
+        # the shear spring loses stiffness as the ratio drops: dD = 1/2 E_s s^2 (-d ratio) / L per
+        # area, s^2 by the trapezoid over the step. Known limit (benchmarks/stress/README.md): a
+        # facet that breaks and then slides far within one step is charged energy it never
+        # stored; the slip before the step alone under-counts gradual damage (1.9 % balance
+        # error on the notched-panel test against 0.4 %), so the trapezoid stays until the
+        # step is cut at such events.
         shear_sq = jump[:, :, 1] ** 2
         drop = self.ratio - ratio
         self.shear_dissipation += float(np.sum(0.5 * mat.shear_modulus * self.geometry.weight_factor * drop

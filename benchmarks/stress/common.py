@@ -147,6 +147,18 @@ def attempt(build, solver="auto", keep_steps=False, **run_options) -> dict:
     return out
 
 
+def normal_dissipation(problem, step) -> float:
+    """Energy dissipated by the normal springs alone, from kappa (N mm): independent of the
+    shear bookkeeping inside the run (StepResult.dissipated_energy adds a shear estimate)."""
+    from latticefrac import elements
+
+    geo = elements.build_element_geometry(problem.lattice, problem.gauss_points)
+    w0 = fracture.onset_openings(problem, geo)
+    strength = fracture.local_strength(problem, w0.shape)
+    area = geo.weight_factor * geo.length[:, None]
+    return float(np.sum(area * problem.law.dissipated(step.kappa, w0, strength)))
+
+
 def public(record: dict) -> dict:
     """A record without its private (underscore) entries, for JSON."""
     return {k: v for k, v in record.items() if not k.startswith("_")}

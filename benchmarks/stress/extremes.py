@@ -32,7 +32,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 from common import fmt, md_table, shorten  # noqa: E402
 
-from latticefrac import elements, fracture, generate  # noqa: E402
+from latticefrac import fracture, generate  # noqa: E402
 from latticefrac.constraints import prescribe  # noqa: E402
 from latticefrac.params import resolve  # noqa: E402
 from latticefrac.problem import ElasticMaterial  # noqa: E402
@@ -73,14 +73,7 @@ def pull(lattice, final=0.04, steps=200, material=None, law=None, options=None, 
                                     options=options or fracture.SecantOptions(stop_fraction=0.02))
 
 
-def normal_dissipation(problem, step) -> float:
-    """Energy dissipated by the normal springs alone, from kappa (N mm): independent of the
-    shear bookkeeping inside the run."""
-    geo = elements.build_element_geometry(problem.lattice, problem.gauss_points)
-    w0 = fracture.onset_openings(problem, geo)
-    strength = fracture.local_strength(problem, w0.shape)
-    area = geo.weight_factor * geo.length[:, None]
-    return float(np.sum(area * problem.law.dissipated(step.kappa, w0, strength)))
+normal_dissipation = common.normal_dissipation
 
 
 def key_numbers(r) -> str:
@@ -283,63 +276,75 @@ def group_inputs():
 
 
 # ---------------------------------------------------------------------- residual stiffness floor
-FLOOR_PANEL = {"width": 50, "height": 50, "notch_depth": 5, "min_distance": 2.5, "seed": 0,
-               "final_displacement": 0.1, "steps": 250, "stop_fraction": 0.0}
-FLOORS = (1e-3, 1e-6, 1e-9, 1e-12, 1e-15)
+FLOOR_PANEL = {"width": 50, "height": 50, "notch_depth": 5, "min_distance": 2.5, "seed": 0}
+FLOORS = (1e-3, 1e-6, 1e-9, 1e-12, 1e-15, 1e-18)
+# 250 steps of 0.2 um to 0.05 mm (through the peak and the softening), then 90 of 5 um to 0.5 mm:
+# the crack facets open until the exponential law's secant ratio is below every floor tested
+FLOOR_TARGETS = np.concatenate([np.arange(1, 251) * 0.0002, 0.05 + np.arange(1, 91) * 0.005])
+FLOOR_FINE = 250
+FLOOR_SETUPS = {"top platen": True, "top free sideways": False}
 
 
 def group_floor():
     rows, study = [], []
-    base = panel(**FLOOR_PANEL)
-    records = {}
-    for floor in FLOORS:
-        def build(floor=floor):
-            return with_options(scenes.panel_problem(base), residual_ratio=floor)
+    for setup, platen in FLOOR_SETUPS.items():
+        base = panel(**FLOOR_PANEL, top_platen=platen)
+        records = {}
+        for floor in FLOORS:
+            def build(floor=floor):
+                problem = scenes.panel_problem(base)
+                return dataclasses.replace(with_options(problem, residual_ratio=floor, stop_fraction=0.0),
+                                           targets=FLOOR_TARGETS)
 
-        rec = common.attempt(build, keep_steps=True)
-        steps = rec.pop("_steps", [])
-        if steps:
-            problem = build()
-            rec["normal_dissipated"] = normal_dissipation(problem, steps[-1])
-            loads = np.array([s.load for s in steps])
-            k = int(np.argmax(loads))
-            rec["min_load_after_peak"] = float(loads[k:].min())
-            rec["curve"] = loads.tolist()
-            # where the load is smallest after the peak, then how far it climbs back (floor springs)
-            rec["rebound"] = float(loads[-1] - loads[k:].min())
-            rec["max_iterations_last_quarter"] = int(max(s.iterations for s in steps[3 * len(steps) // 4:]))
-            rec["floor_force_final"] = float(steps[-1].floor_force)
-            rec["solves"] = steps[-1].solver.get("solves")
-        records[floor] = rec
-        rows.append(row("residual floor", f"residual_ratio = {floor:g}", rec,
-                        accept=CLEAR if floor < 1e-12 else {"ok"}))
-    ref = records.get(1e-12)
-    for floor, rec in records.items():
-        entry = {"residual_ratio": floor, "outcome": rec["outcome"], "message": rec["message"]}
-        if rec.get("steps") and ref and ref.get("steps"):
-            n = min(len(rec["curve"]), len(ref["curve"]))
-            a, b = np.array(rec["curve"][:n]), np.array(ref["curve"][:n])
-            entry.update({
-                "steps": rec["steps"],
-                "peak_load": rec["peak_load"],
-                "peak_rel_error": abs(rec["peak_load"] - ref["peak_load"]) / ref["peak_load"],
-                "curve_max_abs_diff_over_peak": float(np.abs(a - b).max() / ref["peak_load"]),
-                "dissipated": rec["dissipated_energy"],
-                "dissipated_rel_error": abs(rec["dissipated_energy"] - ref["dissipated_energy"]) / ref["dissipated_energy"],
-                "normal_dissipated_rel_error": abs(rec["normal_dissipated"] - ref["normal_dissipated"]) / ref["normal_dissipated"],
-                "final_load_over_peak": rec["final_load_over_peak"],
-                "min_load_after_peak_over_peak": rec["min_load_after_peak"] / rec["peak_load"],
-                "max_floor_force": rec["max_floor_force"],
-                "max_floor_force_over_peak": rec["max_floor_force"] / rec["peak_load"],
-                "total_iterations": rec["total_iterations"],
-                "max_iterations_per_step": rec["max_iterations_per_step"],
-                "max_iterations_last_quarter": rec["max_iterations_last_quarter"],
-                "cut_steps": rec["cut_steps"],
-                "detached_particles": rec["detached_particles"],
-                "energy_balance": rec["max_energy_balance_error"],
-                "run_seconds": rec["run_seconds"],
-            })
-        study.append(entry)
+            rec = common.attempt(build, keep_steps=True)
+            steps = rec.pop("_steps", [])
+            if steps:
+                loads = np.array([s.load for s in steps])
+                fine = loads[:FLOOR_FINE]
+                k = int(np.argmax(fine))
+                rec["peak_fine"] = float(fine[k])
+                rec["curve"] = loads.tolist()
+                rec["normal_dissipated"] = normal_dissipation(build(), steps[-1])
+                rec["tail_max_over_peak"] = float(loads[FLOOR_FINE:].max() / fine[k]) if len(loads) > FLOOR_FINE else None
+                rec["iterations_fine"] = int(sum(s.iterations for s in steps[:FLOOR_FINE]))
+                rec["iterations_tail"] = int(sum(s.iterations for s in steps[FLOOR_FINE:]))
+                rec["max_iterations_tail"] = int(max((s.iterations for s in steps[FLOOR_FINE:]), default=0))
+                rec["max_detached"] = int(max(s.detached_particles for s in steps))
+                rec["on_floor_final"] = int((steps[-1].damage >= 1 - floor * (1 + 1e-9)).sum())
+            records[floor] = rec
+            accept = {"ok"} if (platen and floor >= 1e-12) else CLEAR
+            rows.append(row("residual floor", f"{setup}, residual_ratio = {floor:g}", rec, accept=accept))
+        ref = records.get(1e-12)
+        for floor, rec in records.items():
+            entry = {"setup": setup, "residual_ratio": floor, "outcome": rec["outcome"], "message": rec["message"],
+                     "steps": rec.get("steps")}
+            if rec.get("steps") and ref and ref.get("steps"):
+                n = min(len(rec["curve"]), len(ref["curve"]))
+                a, b = np.array(rec["curve"][:n]), np.array(ref["curve"][:n])
+                entry.update({
+                    "peak_load": rec["peak_fine"],
+                    "peak_rel_error": abs(rec["peak_fine"] - ref["peak_fine"]) / ref["peak_fine"],
+                    "curve_max_abs_diff_over_peak": float(np.abs(a - b).max() / ref["peak_fine"]),
+                    "compared_steps": n,
+                    "dissipated": rec["dissipated_energy"],
+                    "dissipated_rel_error": abs(rec["dissipated_energy"] - ref["dissipated_energy"]) / ref["dissipated_energy"],
+                    "normal_dissipated": rec["normal_dissipated"],
+                    "normal_dissipated_rel_error":
+                        abs(rec["normal_dissipated"] - ref["normal_dissipated"]) / ref["normal_dissipated"],
+                    "final_load_over_peak": rec["final_load"] / rec["peak_fine"],
+                    "tail_max_over_peak": rec["tail_max_over_peak"],
+                    "max_floor_force": rec["max_floor_force"],
+                    "max_floor_force_over_peak": rec["max_floor_force"] / rec["peak_fine"],
+                    "iterations_fine": rec["iterations_fine"],
+                    "iterations_tail": rec["iterations_tail"],
+                    "max_iterations_tail": rec["max_iterations_tail"],
+                    "cut_steps": rec["cut_steps"],
+                    "max_detached": rec["max_detached"],
+                    "on_floor_final": rec["on_floor_final"],
+                    "energy_balance": rec["max_energy_balance_error"],
+                    "run_seconds": rec["run_seconds"],
+                })
+            study.append(entry)
     return rows, study
 
 
@@ -418,20 +423,24 @@ def tables(result, command) -> str:
         cfg = FLOOR_PANEL
         out += ["", "### Residual stiffness floor", "",
                 f"Panel {cfg['width']} x {cfg['height']} mm, notches {cfg['notch_depth']} mm, min_distance "
-                f"{cfg['min_distance']} mm, seed {cfg['seed']}, {cfg['steps']} steps to {cfg['final_displacement']} mm "
-                "(no stop: the cracks open fully); errors against residual_ratio 1e-12. Normal D: the normal springs' "
-                "dissipation from kappa alone (the run's D adds the shear estimate).", "",
-                md_table(["residual_ratio", "outcome", "peak load N", "peak rel. err.", "max curve diff / peak",
-                          "D rel. err.", "normal D rel. err.", "final load / peak", "min load after peak / peak",
-                          "max floor force N", "floor force / peak", "iterations", "max it./step",
-                          "max it./step (last quarter)", "cut steps", "detached", "run s"],
-                         [[e["residual_ratio"], e["outcome"], e.get("peak_load"), e.get("peak_rel_error"),
+                f"{cfg['min_distance']} mm, seed {cfg['seed']}; {FLOOR_FINE} steps of 0.2 um to 0.05 mm, then 90 of 5 um "
+                "to 0.5 mm (no stop: the cracks open until the law's secant ratio is below every floor). 'top platen': "
+                "the top edge held sideways (both halves supported after separation); 'top free sideways': after "
+                "separation the top half is held sideways only by the floor springs. Errors against residual_ratio "
+                "1e-12 of the same setup; peak = largest load up to 0.05 mm; tail max = largest load beyond 0.05 mm. "
+                "Normal D: the normal springs' dissipation from kappa alone (the run's D adds its shear estimate). "
+                "it. fine / tail: secant iterations up to / beyond 0.05 mm.", "",
+                md_table(["setup", "residual_ratio", "outcome", "peak load N", "peak rel. err.", "max curve diff / peak",
+                          "D rel. err.", "normal D rel. err.", "final load / peak", "tail max / peak",
+                          "max floor force N", "floor force / peak", "it. fine", "it. tail", "max it./step tail",
+                          "cut steps", "max detached", "run s", "message"],
+                         [[e["setup"], e["residual_ratio"], e["outcome"], e.get("peak_load"), e.get("peak_rel_error"),
                            e.get("curve_max_abs_diff_over_peak"), e.get("dissipated_rel_error"),
                            e.get("normal_dissipated_rel_error"), e.get("final_load_over_peak"),
-                           e.get("min_load_after_peak_over_peak"), e.get("max_floor_force"),
-                           e.get("max_floor_force_over_peak"), e.get("total_iterations"),
-                           e.get("max_iterations_per_step"), e.get("max_iterations_last_quarter"), e.get("cut_steps"),
-                           e.get("detached_particles"), e.get("run_seconds")] for e in result["floor"]])]
+                           e.get("tail_max_over_peak"), e.get("max_floor_force"), e.get("max_floor_force_over_peak"),
+                           e.get("iterations_fine"), e.get("iterations_tail"), e.get("max_iterations_tail"),
+                           e.get("cut_steps"), e.get("max_detached"), e.get("run_seconds"), shorten(e["message"], 120)]
+                          for e in result["floor"]])]
     if result.get("solvers"):
         cfg = SOLVER_PANEL
         out += ["", "### Linear solvers on the same run", "",

@@ -7,7 +7,7 @@ below ``stop_fraction`` of the peak before the last target). The spread of peak 
 dissipated energies, iterations and run times over the seeds is the table. JSON goes to
 results/realisations.json, the tables to README.md (unless --no-readme).
 
-    .venv/bin/python benchmarks/stress/realisations.py                 # seeds 0..49, about 2-4 min
+    .venv/bin/python benchmarks/stress/realisations.py --jobs 2        # seeds 0..49, both cores
     .venv/bin/python benchmarks/stress/realisations.py --seeds 0-4 --no-readme
 
 Exit status 1 if any run has a NaN, an uncaught exception or an unreported non-convergence.
@@ -58,15 +58,33 @@ def run_seed(a, seed) -> dict:
         generated["seconds"] = time.perf_counter() - t0
         return problem
 
-    rec = common.attempt(build, solver=p.solver)
+    rec = common.attempt(build, solver=p.solver, keep_steps=True)
+    steps = rec.pop("_steps", [])
     rec["seed"] = seed
     rec["generate_seconds"] = generated.get("seconds")
     ligament = (p.width - 2 * p.notch_depth) * p.thickness
     rec["dissipated_over_gf_ligament"] = rec.get("dissipated_energy", np.nan) / (p.fracture_energy * ligament)
+    if steps:
+        rec["normal_dissipated"] = common.normal_dissipation(scenes.panel_problem(p), steps[-1])
+        rec["normal_dissipated_over_gf_ligament"] = rec["normal_dissipated"] / (p.fracture_energy * ligament)
+        rec["shear_dissipated"] = rec["dissipated_energy"] - rec["normal_dissipated"]
+        its = np.array([s.iterations for s in steps])
+        rec["worst_step"] = int(np.argmax(its))
+        rec["worst_step_displacement"] = float(steps[rec["worst_step"]].imposed_displacement)
+        rec["worst_step_load_over_peak"] = float(steps[rec["worst_step"]].load / rec["peak_load"])
+        rec["iterations_in_top5_steps_share"] = float(np.sort(its)[-5:].sum() / max(its.sum(), 1))
+        rec["steps_over_1000_iterations"] = int((its > 1000).sum())
+        rec["largest_load_drop_over_peak"] = float(max(0.0, -np.diff([0.0] + [s.load for s in steps]).max())
+                                                   / rec["peak_load"])
     # separation: the run stopped on the load criterion before its last target
     rec["separated"] = bool(rec["outcome"] == "ok" and rec["steps"] < p.steps
                             and rec["final_load_over_peak"] < p.stop_fraction)
     return rec
+
+
+def _run_seed(args):
+    a, seed = args
+    return run_seed(a, seed)
 
 
 def tables(result, command) -> str:
@@ -85,31 +103,45 @@ def tables(result, command) -> str:
            "### Health",
            "",
            md_table(["runs", "ok", "stopped (reported)", "errors", "BUG", "with NaN/inf", "unreported non-convergence",
-                     "separated", "ElementSizeWarning", "lattice notes"],
+                     "separated", "ElementSizeWarning", "lattice notes", "energy balance error > 5 %",
+                     "with a step > 1000 iterations"],
                     [[s["runs"], s["ok"], s["stopped"], s["errors"], s["bugs"], s["with_nan"], s["unreported"],
-                      s["separated"], s["size_warnings"], s["with_lattice_notes"]]]),
+                      s["separated"], s["size_warnings"], s["with_lattice_notes"], s["energy_balance_over_5pct"],
+                      s["with_step_over_1000_iterations"]]]),
            "",
            "### Spread over the seeds",
            "",
-           "CV = std / mean (std with ddof 1).",
+           "CV = std / mean (std with ddof 1). D: StepResult.dissipated_energy of the last step (normal springs "
+           "plus the run's shear estimate); normal D: the normal springs' part alone, from kappa. Ligament: width "
+           "- 2 notch depths. Times: the sum of the steps' seconds" + (f", {result['config']['jobs']} runs at a time"
+           if result['config'].get('jobs', 1) > 1 else "") + ".",
            "",
            md_table(["quantity", "mean", "std", "min", "max", "CV"],
                     [[name, st.get("mean"), st.get("std"), st.get("min"), st.get("max"), st.get("cv")]
                      for name, st in s["spread"].items()]),
            ]
-    problems = [r for r in runs if r["outcome"] != "ok" or not r["separated"]]
+    problems = [r for r in runs if r["outcome"] != "ok" or not r["separated"]
+                or abs(r.get("max_energy_balance_error", 0)) > 0.05 or r.get("steps_over_1000_iterations")]
     if problems:
-        out += ["", "### Runs that did not simply converge and separate", "",
-                md_table(["seed", "outcome", "steps", "final load / peak", "message"],
-                         [[r["seed"], r["outcome"], r["steps"], r.get("final_load_over_peak"), shorten(r["message"], 200)]
-                          for r in problems])]
+        out += ["", "### Runs that did not simply converge and separate, or whose energy balance or iterations "
+                "stand out", "",
+                md_table(["seed", "outcome", "separated", "steps", "final load / peak", "max energy bal. err.",
+                          "D N mm", "normal D N mm", "iterations", "steps > 1000 it.", "worst step: it.", "at u mm",
+                          "load / peak there", "share of iterations in the 5 worst steps", "run s", "message"],
+                         [[r["seed"], r["outcome"], r["separated"], r["steps"], r.get("final_load_over_peak"),
+                           r.get("max_energy_balance_error"), r.get("dissipated_energy"), r.get("normal_dissipated"),
+                           r.get("total_iterations"), r.get("steps_over_1000_iterations"),
+                           r.get("max_iterations_per_step"), r.get("worst_step_displacement"),
+                           r.get("worst_step_load_over_peak"), r.get("iterations_in_top5_steps_share"),
+                           r.get("run_seconds"), shorten(r["message"], 200)] for r in problems])]
     out += ["", "<details><summary>Per seed</summary>", "",
             md_table(["seed", "particles", "outcome", "steps", "peak load N", "u at peak mm", "final / peak",
-                      "dissipated N mm", "/ (G_f lig.)", "iterations", "max it./step", "cut steps", "energy bal. err.",
-                      "max floor force N", "detached", "run s"],
+                      "D N mm", "normal D N mm", "normal D / (G_f lig.)", "iterations", "max it./step", "cut steps",
+                      "energy bal. err.", "max floor force N", "detached", "run s"],
                      [[r["seed"], r.get("particles"), r["outcome"], r["steps"], r.get("peak_load"),
                        r.get("displacement_at_peak"), r.get("final_load_over_peak"), r.get("dissipated_energy"),
-                       r.get("dissipated_over_gf_ligament"), r.get("total_iterations"), r.get("max_iterations_per_step"),
+                       r.get("normal_dissipated"), r.get("normal_dissipated_over_gf_ligament"),
+                       r.get("total_iterations"), r.get("max_iterations_per_step"),
                        r.get("cut_steps"), r.get("max_energy_balance_error"), r.get("max_floor_force"),
                        r.get("detached_particles"), r.get("run_seconds")] for r in runs]),
             "", "</details>"]
@@ -124,10 +156,11 @@ def main():
     ap.add_argument("--notch-depth", type=float, default=5.0)
     ap.add_argument("--notch-width", type=float, default=2.0)
     ap.add_argument("--min-distance", type=float, default=2.5)
-    ap.add_argument("--final-displacement", type=float, default=0.05)
-    ap.add_argument("--steps", type=int, default=250)
+    ap.add_argument("--final-displacement", type=float, default=0.1)
+    ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--stop-fraction", type=float, default=0.02)
     ap.add_argument("--solver", default="auto")
+    ap.add_argument("--jobs", type=int, default=1, help="runs at a time (separate processes, 1 Numba thread each)")
     ap.add_argument("--out", default="realisations.json")
     ap.add_argument("--no-readme", action="store_true")
     a = ap.parse_args()
@@ -136,8 +169,17 @@ def main():
     common.log(f"{len(seeds)} seeds; {common.machine_line(info)}")
     t0 = time.perf_counter()
     runs = []
-    for seed in seeds:
-        rec = run_seed(a, seed)
+    if a.jobs > 1:
+        import concurrent.futures
+        import multiprocessing
+
+        os.environ["NUMBA_NUM_THREADS"] = "1"  # the workers inherit it
+        pool = concurrent.futures.ProcessPoolExecutor(a.jobs, mp_context=multiprocessing.get_context("spawn"))
+        results = pool.map(_run_seed, [(a, seed) for seed in seeds])
+    else:
+        results = (run_seed(a, seed) for seed in seeds)
+    for rec in results:
+        seed = rec["seed"]
         runs.append(rec)
         common.log(f"seed {seed:3d}: {rec['outcome']:7s} {rec.get('particles', 0)} particles, {rec['steps']} steps, "
                    f"peak {fmt(rec.get('peak_load'))} N, dissipated {fmt(rec.get('dissipated_energy'))} N mm, "
@@ -147,8 +189,10 @@ def main():
     wall = time.perf_counter() - t0
     after = [round(x, 2) for x in os.getloadavg()]
     spread_keys = [("peak load (N)", "peak_load"), ("displacement at peak (mm)", "displacement_at_peak"),
-                   ("dissipated energy (N mm)", "dissipated_energy"),
-                   ("dissipated / (G_f x ligament)", "dissipated_over_gf_ligament"),
+                   ("dissipated energy D (N mm)", "dissipated_energy"),
+                   ("normal D (N mm)", "normal_dissipated"),
+                   ("normal D / (G_f x ligament)", "normal_dissipated_over_gf_ligament"),
+                   ("shear D = D - normal D (N mm)", "shear_dissipated"),
                    ("final load / peak", "final_load_over_peak"), ("steps", "steps"),
                    ("secant iterations (run)", "total_iterations"), ("max iterations in a step", "max_iterations_per_step"),
                    ("cut steps", "cut_steps"), ("max energy balance error", "max_energy_balance_error"),
@@ -165,13 +209,15 @@ def main():
         "separated": sum(r["separated"] for r in runs),
         "size_warnings": sum(r["element_size_warning"] for r in runs),
         "with_lattice_notes": sum(bool(r.get("lattice_notes")) for r in runs),
+        "energy_balance_over_5pct": sum(abs(r.get("max_energy_balance_error", 0)) > 0.05 for r in runs),
+        "with_step_over_1000_iterations": sum(bool(r.get("steps_over_1000_iterations")) for r in runs),
         "spread": {label: stats([r.get(key) for r in runs]) for label, key in spread_keys},
     }
     result = {"machine": info, "load_average_after": after, "config": vars(a), "wall_seconds": wall,
               "summary": summary, "runs": [common.public(r) for r in runs]}
     path = common.write_json(a.out, result)
     command = ".venv/bin/python benchmarks/stress/realisations.py" + (
-        "" if a.seeds == "0-49" else f" --seeds {a.seeds}")
+        "" if a.seeds == "0-49" else f" --seeds {a.seeds}") + (f" --jobs {a.jobs}" if a.jobs > 1 else "")
     section = tables(result, command)
     print(section)
     if not a.no_readme:
