@@ -77,13 +77,12 @@ def test_coincident_points_give_a_clear_geometry_error():
         generate.lattice_from_points(pts, domain)
 
 
-def test_nearly_coincident_points_are_rejected_or_removed():
+def test_nearly_coincident_points_are_refused():
+    # 1e-7 mm apart in a 10 mm square: above the duplicate tolerance (1e-8 mm), but a member
+    # 1e-7 of the spacing long; the lattice check refuses it by name
     pts, domain = _points_with_near_pair(1e-7)
-    try:
-        lattice = generate.lattice_from_points(pts, domain)
-    except GeometryError:
-        return
-    assert lattice.n_nodes < len(pts) and lattice.notes
+    with pytest.raises(GeometryError, match="nearly coincident"):
+        generate.lattice_from_points(pts, domain)
 
 
 def test_residual_floor_1e9_against_1e12_leaves_the_peak():
