@@ -226,6 +226,11 @@ class AMGSolver:
         self.reuse_hierarchy = reuse_hierarchy
         self.warm_start = warm_start
         self._hierarchy = None
+        from threadpoolctl import ThreadpoolController
+
+        # BLAS on one thread: a small single-level hierarchy does a dense SVD per update, and
+        # threaded BLAS under load made a 65-particle run 80x slower (79 s against 1 s)
+        self._threadpools = ThreadpoolController()
         self._matrix = None
         self.stats = SolverStats("amg-cg")
 
@@ -240,8 +245,9 @@ class AMGSolver:
         if self._hierarchy is not None and self.reuse_hierarchy:
             return
         t0 = time.perf_counter()
-        self._hierarchy = pyamg.smoothed_aggregation_solver(matrix, B=self._near_nullspace,
-                                                            symmetry="symmetric", max_coarse=500)
+        with self._threadpools.limit(limits=1, user_api="blas"):
+            self._hierarchy = pyamg.smoothed_aggregation_solver(matrix, B=self._near_nullspace,
+                                                                symmetry="symmetric", max_coarse=500)
         self.stats.factorisations += 1
         self.stats.factor_seconds += time.perf_counter() - t0
 
@@ -252,8 +258,10 @@ class AMGSolver:
         if norm == 0.0:
             return np.zeros_like(rhs)
         preconditioner = self._hierarchy.aspreconditioner(cycle="V")
-        x, info = spla.cg(self._matrix, rhs, x0=x0 if self.warm_start else None, rtol=self.tolerance, maxiter=self.max_iterations,
-                          M=preconditioner, callback=lambda xk: residuals.append(0.0))
+        with self._threadpools.limit(limits=1, user_api="blas"):
+            x, info = spla.cg(self._matrix, rhs, x0=x0 if self.warm_start else None, rtol=self.tolerance,
+                              maxiter=self.max_iterations, M=preconditioner,
+                              callback=lambda xk: residuals.append(0.0))
         self.stats.iterations += len(residuals)
         self.stats.solves += 1
         self.stats.solve_seconds += time.perf_counter() - t0
