@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from readme_section import write_marked_section  # noqa: E402 (benchmarks/ is on sys.path)
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
@@ -442,17 +444,8 @@ SECTION_INTRO = ('Error against wall time: the elastic cantilever of Figs. 12-13
 
 
 def write_readme(section):
-    """Replace the text between the markers, or append the marked block at the end; nothing
-    outside the markers is touched (other scripts own the other sections)."""
-    path = HERE / "README.md"
-    text = path.read_text()
-    block = f"{MARK_START}\n{SECTION_HEAD}\n\n{SECTION_INTRO}\n\n{section}\n{MARK_END}"
-    if MARK_START in text and MARK_END in text:
-        before, rest = text.split(MARK_START, 1)
-        text = before + block + rest.split(MARK_END, 1)[1]
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
-    path.write_text(text)
+    """Replace this script's marked block of README.md (other scripts own the other sections)."""
+    write_marked_section(HERE / "README.md", MARK_START, MARK_END, f"{SECTION_HEAD}\n\n{SECTION_INTRO}\n\n{section}")
 
 
 OUT = {"path": None}

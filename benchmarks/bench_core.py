@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from readme_section import write_marked_section  # noqa: E402 (benchmarks/ is on sys.path)
+
 HERE = Path(__file__).resolve().parent
 E_N, E_S, GAUSS = 25e3, 20e3, 2
 SPSOLVE_MAX = 200_000  # particles; SuperLU takes ~16 s at 100k and grows much faster above
@@ -463,15 +465,7 @@ def tables(result, command):
 
 
 def write_readme(section):
-    path = HERE / "README.md"
-    text = path.read_text() if path.exists() else ""
-    block = f"{MARK_START}\n{section}\n{MARK_END}"
-    if MARK_START in text and MARK_END in text:
-        head, rest = text.split(MARK_START, 1)
-        text = head + block + rest.split(MARK_END, 1)[1]
-    else:
-        text = text.rstrip() + ("\n\n" if text else "") + "## Core (`bench_core.py`)\n\n" + block + "\n"
-    path.write_text(text)
+    write_marked_section(HERE / "README.md", MARK_START, MARK_END, section, "## Core (`bench_core.py`)\n\n")
 
 
 def main():

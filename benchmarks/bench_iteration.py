@@ -44,6 +44,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 from bench_core import (blas_threads, busy_cpu_seconds, children_cpu_seconds, machine,  # noqa: E402
                         make_lattice, numba_threads, prescribed_dofs)
+from readme_section import write_marked_section  # noqa: E402
 
 E_N, E_S, GAUSS = 25e3, 20e3, 2
 MARK_START, MARK_END = "<!-- bench_iteration:start -->", "<!-- bench_iteration:end -->"
@@ -296,17 +297,8 @@ SECTION_INTRO = ("The split of one secant iteration of `fracture._Stepper.iterat
 
 
 def write_readme(section):
-    """Replace the text between the markers, or append the marked block at the end; nothing
-    outside the markers is touched (other scripts own the other sections)."""
-    path = HERE / "README.md"
-    text = path.read_text()
-    block = f"{MARK_START}\n{SECTION_HEAD}\n\n{SECTION_INTRO}\n\n{section}\n{MARK_END}"
-    if MARK_START in text and MARK_END in text:
-        before, rest = text.split(MARK_START, 1)
-        text = before + block + rest.split(MARK_END, 1)[1]
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
-    path.write_text(text)
+    """Replace this script's marked block of README.md (other scripts own the other sections)."""
+    write_marked_section(HERE / "README.md", MARK_START, MARK_END, f"{SECTION_HEAD}\n\n{SECTION_INTRO}\n\n{section}")
 
 
 def main():

@@ -74,6 +74,8 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))
 import peer_oofem  # noqa: E402  (tests/peer_oofem.py: the elastic deck writer, imported, not edited)
 
+from readme_section import write_marked_section  # noqa: E402 (benchmarks/ is on sys.path)
+
 MARK_START, MARK_END = "<!-- bench_oofem:start -->", "<!-- bench_oofem:end -->"
 PEERS_MD_PEAK = (317.0, 0.011)  # N, mm: the reference run's peak as ../shared/docs/peers.md quotes it
 E_N, E_S = 30000.0, 9000.0  # MPa, as in the fracture run
@@ -710,15 +712,7 @@ def _per(a, n):
 
 
 def write_readme(section):
-    path = HERE / "README.md"
-    text = path.read_text() if path.exists() else ""
-    block = f"{MARK_START}\n{section}\n{MARK_END}"
-    if MARK_START in text and MARK_END in text:
-        head, rest = text.split(MARK_START, 1)
-        text = head + block + rest.split(MARK_END, 1)[1]
-    else:
-        text = text.rstrip() + ("\n\n" if text else "") + block + "\n"
-    path.write_text(text)
+    write_marked_section(HERE / "README.md", MARK_START, MARK_END, section)
 
 
 def main():
