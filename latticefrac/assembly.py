@@ -92,10 +92,14 @@ class Partition:
     free_cols: np.ndarray
     gather_index: np.ndarray  # (nnz_ff,) positions in the full data
 
-    def free_matrix(self, full_data: np.ndarray, out: np.ndarray | None = None) -> sp.csr_matrix:
-        if out is None:
-            out = np.empty(self.gather_index.shape[0])
+    def gather(self, full_data: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Copy the free-free values (nnz_ff,) out of the full CSR values, in place."""
         kernels.gather.select(len(out))(full_data, self.gather_index, out)
+        return out
+
+    def free_matrix(self, full_data: np.ndarray, out: np.ndarray | None = None) -> sp.csr_matrix:
+        """The free-free block as a CSR matrix sharing ``out`` (allocated if None)."""
+        out = self.gather(full_data, np.empty(self.gather_index.shape[0]) if out is None else out)
         nf = len(self.free)
         return sp.csr_matrix((out, self.free_cols, self.free_ptr), shape=(nf, nf), copy=False)
 

@@ -73,6 +73,8 @@ class SecantOptions:
     stop_fraction: float = 0.0
     monotone: bool = False
     predictor: bool = True
+    reuse_factor: bool = True
+    refactor_cost: float = 8.0
 
     def __post_init__(self):
         for name in ("residual_tolerance", "residual_ratio"):
@@ -84,6 +86,8 @@ class SecantOptions:
         for name in ("max_cuts", "max_new_cracks", "max_onset_cuts"):
             if getattr(self, name) < 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not (self.refactor_cost >= 0 and np.isfinite(self.refactor_cost)):
+            raise InputError(f"refactor_cost must be a finite number >= 0, got {self.refactor_cost!r}")
         if not (0 <= self.stop_fraction < 1):
             raise InputError(f"stop_fraction must lie in [0, 1), got {self.stop_fraction!r}")
 
@@ -250,9 +254,11 @@ class _Stepper:
         self.elastic = Problem(lat, problem.material, problem.gauss_points, supports, loaded=loaded)
         self.model = static.build_model(self.elastic)
         self.geometry = self.model.geometry
+        static.check_shear_free_rotation(self.elastic, self.geometry)
         self.size_warning = check_element_size(problem, self.geometry)
         self.w0 = onset_openings(problem, self.geometry)
         self.strength = local_strength(problem, self.w0.shape)
+        self.gauss_length = np.broadcast_to(self.geometry.length[:, None], self.w0.shape).ravel().copy()
         self.area = self.geometry.weight_factor * self.geometry.length[:, None]  # t h w_i / 2, mm^2
         shape = self.w0.shape
         self.kappa = np.zeros(shape)
@@ -273,14 +279,20 @@ class _Stepper:
         self.floor = problem.options.residual_ratio
         self.partial_assembly = partial_assembly
         self.previous = None
+        self.changed_since_factor = 0  # elements refilled since the last factorisation
+        self.factor_rate = None  # residual reduction of the last iteration that refactorised
+        self.factored = False
 
     def secant_ratio(self, kappa):
-        law, mat = self.problem.law, self.problem.material
-        cracked = kappa > self.w0
-        k = np.where(cracked, kappa, self.w0)
-        elastic_traction = mat.normal_modulus * k / self.geometry.length[:, None]
-        ratio = np.where(cracked, law.envelope(k, self.w0, self.strength) / elastic_traction, 1.0)
-        return np.maximum(ratio, self.floor)
+        """r(kappa) (m, g): sigma(kappa) / (E_n kappa / L) where kappa > w0, else 1; floored."""
+        ratio = np.ones(kappa.shape)
+        cracked = np.flatnonzero(kappa > self.w0)  # few of all Gauss points: work on those only
+        if len(cracked):
+            k = kappa.ravel()[cracked]
+            envelope = self.problem.law.envelope(k, self.w0.ravel()[cracked], self.strength.ravel()[cracked])
+            ratio.ravel()[cracked] = np.maximum(envelope * self.gauss_length[cracked]
+                                                / (self.problem.material.normal_modulus * k), self.floor)
+        return ratio
 
     def _assemble(self, ratio):
         """Refill the matrices for ``ratio``: only the elements whose ratio changed since the
@@ -294,37 +306,62 @@ class _Stepper:
         self.assembled_ratio[changed] = ratio[changed]
         return len(changed)
 
-    def _solve(self, lam):
-        prescribed = lam * self.pattern_values  # fixed dofs are zero
-        rhs = -(self.full @ prescribed)[self.free]
-        u = prescribed.copy()
-        self.linear.update(self.kff)
-        u[self.free] = self.linear.solve(rhs, x0=self.u[self.free])
-        if not np.isfinite(u).all():
-            raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
-        return u
+    def _needs_factor(self, last_rate) -> bool:
+        """Whether the next iteration should refactorise the secant matrix or go on with the
+        last factor. Decisions use residual reductions only, never timings, so that runs are
+        repeatable: an iteration with the last factor costs about 1 / (1 + refactor_cost) of
+        one that refactorises, so the old factor is kept while its residual reduction per
+        iteration, raised to the power 1 + refactor_cost, beats the reduction measured on the
+        last iteration that refactorised."""
+        opts = self.problem.options
+        if not (opts.reuse_factor and self.linear.direct and self.factored):
+            return True
+        if not self.changed_since_factor or last_rate is None:
+            return False
+        if last_rate >= 1.0 or self.factor_rate is None:
+            return True
+        fresh = min(max(self.factor_rate, 1e-3), 1.0 - 1e-9)
+        return np.log(last_rate) * (1.0 + opts.refactor_cost) > np.log(fresh)
 
     def iterate(self, lam, monotone, crack_limit=0):
         """Secant iterations at imposed displacement lam (eq. 23).
 
         The iteration is a fixed point kappa = G(kappa): moduli from the openings kappa, solve,
-        new openings G. It converges slowly where the rest of the specimen is much more
-        compliant than the opening crack (a fine mesh, a long bar). Anderson mixing of the
-        openings was tried and rejected: its extrapolations jumped to equilibria with more
-        cracked layers (a bar with several cracked layers is an equilibrium too). The step has converged when the out-of-balance force at the free dofs, with the moduli
-        updated from the latest openings, is below ``residual_tolerance`` x the force at the
-        prescribed ones. With ``crack_limit`` > 0 the attempt stops after the first solve if more
-        than that many Gauss points would start to crack (converged None), so that the caller
-        can resolve the onset sequence with a smaller increment. Returns (converged, u, kappa,
-        jump, iterations); on convergence the assembled matrices hold the moduli that go with
-        kappa.
+        new openings G. Each iteration corrects the displacements by P^-1 r, with r the
+        out-of-balance force at the free dofs under the current moduli and P the secant matrix
+        of the current moduli (the paper's iteration) or, while that converges fast enough
+        (``_needs_factor``), the last factorised one. It converges slowly where the rest of the
+        specimen is much more compliant than the opening crack (a fine mesh, a long bar).
+        Anderson mixing of the openings was tried and rejected: its extrapolations jumped to
+        equilibria with more cracked layers (a bar with several cracked layers is an
+        equilibrium too). The step has converged when the out-of-balance force at the free
+        dofs, with the moduli updated from the latest openings, is below
+        ``residual_tolerance`` x the force at the prescribed ones. With ``crack_limit`` > 0 the
+        attempt stops after the first solve if more than that many Gauss points would start to
+        crack (converged None), so that the caller can resolve the onset sequence with a
+        smaller increment. Returns (converged, u, kappa, jump, iterations); on convergence the
+        assembled matrices hold the moduli that go with kappa.
         """
         opts = self.problem.options
         mat = self.problem.material
+        free = self.free
         x = self._predict(lam) if opts.predictor else self.kappa
+        self.changed_since_factor += self._assemble(self.secant_ratio(x))
+        u = self.u.copy()
+        u[self.prescribed] = lam * self.pattern_values[self.prescribed]
+        internal = self.full @ u
+        before = np.linalg.norm(internal[free])
+        rate = None
+        self.factor_rate = None  # the reduction a fresh factor gives changes from step to step
         for k in range(1, opts.max_iterations + 1):
-            self._assemble(self.secant_ratio(x))
-            u = self._solve(lam)
+            refactor = self._needs_factor(rate)
+            if refactor:
+                self.linear.update(self.kff)
+                self.changed_since_factor = 0
+                self.factored = True
+            u[free] += self.linear.solve(-internal[free], np.linalg.norm(internal[self.prescribed]))
+            if not np.isfinite(u).all():
+                raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
             jump, _ = elements.facet_jumps_and_stresses(self.geometry, self.problem.lattice, u,
                                                         mat.normal_modulus, mat.shear_modulus)
             g = np.maximum(x if monotone else self.kappa, jump[:, :, 0])
@@ -332,12 +369,16 @@ class _Stepper:
                 onsets = int(np.count_nonzero((g > self.w0) & (self.kappa <= self.w0)))
                 if onsets > crack_limit:
                     return None, u, g, jump, k
-            changed = self._assemble(self.secant_ratio(g))
+            self.changed_since_factor += self._assemble(self.secant_ratio(g))
             internal = self.full @ u
             scale = np.linalg.norm(internal[self.prescribed])
-            residual = np.linalg.norm(internal[self.free]) / scale if scale > 0 else 0.0
-            if changed == 0 or residual <= opts.residual_tolerance:
+            after = np.linalg.norm(internal[free])
+            if after <= opts.residual_tolerance * scale or scale == 0.0:
                 return True, u, g, jump, k
+            rate = after / before if before > 0 else 1.0
+            if refactor:
+                self.factor_rate = rate
+            before = after
             x = g
         return False, u, g, jump, opts.max_iterations
 

@@ -79,59 +79,46 @@ class SolverStats:
 # below this many unknowns CHOLMOD factorises with one BLAS thread: BLAS threads that spin
 # between calls competed with the Numba kernels and doubled a small fracture run's time here
 SINGLE_THREAD_BLAS_BELOW = 200_000
-REUSE_FACTOR_FROM = 1_000_000
+# below this many unknowns the simplicial factorisation was faster than the supernodal one on
+# 2-D lattices here (refactorisation 7.9 against 14 ms at 4.8k unknowns, 72 against 88-100 ms at
+# 19k; at 75k supernodal took 0.48-0.51 s against 0.94-1.04 s)
+SIMPLICIAL_BELOW = 30_000
 
 
 class CholmodSolver:
-    """Supernodal Cholesky.
+    """Sparse Cholesky (CHOLMOD): simplicial below ``SIMPLICIAL_BELOW`` unknowns, supernodal
+    above, unless ``mode`` says which.
 
-    ``reuse_factor``: after a matrix update, first try CG preconditioned with the last factor
-    (exact for the matrix it was made from, close for one where a few facets softened) and
-    refactorise only when CG needs more than ``max_reuse_iterations`` iterations to reach the
-    relative residual ``tolerance``. At 1M nodes that was 4x cheaper than refactorising after
-    10 softened members (../shared/docs/solvers.md); on a 1670-particle fracture run here it
-    was 1.75x slower (benchmarks/bench_fracture.py), so ``None`` (default) turns it on from
-    ``REUSE_FACTOR_FROM`` unknowns only.
     ``reuse_analysis=False`` redoes the fill-reducing analysis at every factorisation (only to
     measure what its reuse saves).
     """
 
-    def __init__(self, reuse_analysis: bool = True, reuse_factor: bool | None = None,
-                 max_reuse_iterations: int = 25, tolerance: float = 1e-10):
+    def __init__(self, reuse_analysis: bool = True, mode: str | None = None):
         from sksparse import cholmod
 
         from threadpoolctl import ThreadpoolController
 
         self._cholmod = cholmod
         self._factor = None
-        self._matrix = None
-        self._stale = False
         self._threadpools = ThreadpoolController()  # one library scan; limits are cheap after it
+        if mode not in (None, "simplicial", "supernodal"):
+            raise InputError(f"cholmod mode must be 'simplicial', 'supernodal' or None (by size), got {mode!r}")
+        self.mode = mode
         self.reuse_analysis = reuse_analysis
-        self.reuse_factor = reuse_factor
-        self.max_reuse_iterations = max_reuse_iterations
-        self.tolerance = tolerance
-        self.stats = SolverStats("cholmod", extra={"reused_factor_solves": 0})
+        self.stats = SolverStats("cholmod")
 
     def _blas_limit(self, n):
         if n < SINGLE_THREAD_BLAS_BELOW:
             return self._threadpools.limit(limits=1, user_api="blas")
         return contextlib.nullcontext()
 
+    direct = True  # solve() after update() solves exactly; without update(), with the last factor
+
     @property
     def name(self) -> str:
         return self.stats.name
 
     def update(self, matrix: sp.csr_matrix) -> None:
-        self._matrix = matrix
-        reuse = self.reuse_factor if self.reuse_factor is not None else matrix.shape[0] >= REUSE_FACTOR_FROM
-        if self._factor is None or not reuse:
-            self._refactor()
-        else:
-            self._stale = True
-
-    def _refactor(self) -> None:
-        matrix = self._matrix
         # the matrix is symmetric: its CSR arrays read as CSC are the same matrix
         csc = sp.csc_matrix((matrix.data, matrix.indices, matrix.indptr), shape=matrix.shape)
         with warnings.catch_warnings(), self._blas_limit(matrix.shape[0]):
@@ -139,7 +126,9 @@ class CholmodSolver:
             try:
                 if self._factor is None or not self.reuse_analysis:
                     t0 = time.perf_counter()
-                    self._factor = self._cholmod.analyze(csc, mode="supernodal")
+                    mode = self.mode or ("simplicial" if matrix.shape[0] < SIMPLICIAL_BELOW else "supernodal")
+                    self._factor = self._cholmod.analyze(csc, mode=mode)
+                    self.stats.extra["mode"] = mode
                     self.stats.analyses += 1
                     self.stats.analyse_seconds += time.perf_counter() - t0
                 t0 = time.perf_counter()
@@ -147,41 +136,17 @@ class CholmodSolver:
             except (self._cholmod.CholmodNotPositiveDefiniteError, self._cholmod.CholmodWarning) as exc:
                 raise SolverError(f"the stiffness matrix is not positive definite ({exc}); "
                                   "a mechanism or a floating part remains") from None
-        self._stale = False
         self.stats.factorisations += 1
         self.stats.factor_seconds += time.perf_counter() - t0
 
-    def solve(self, rhs: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+    def solve(self, rhs: np.ndarray, reference_norm=None) -> np.ndarray:
+        """The solution for ``rhs`` with the last factor (``reference_norm``, the size of the
+        whole problem for an iterative solver, does not matter to a direct one)."""
         t0 = time.perf_counter()
         with self._blas_limit(len(rhs)):
-            # decisions depend on iteration counts only, never on timings: runs stay repeatable
-            x = self._preconditioned(rhs, x0) if self._stale else None
-            if x is None:
-                if self._stale:
-                    self._refactor()
-                x = self._factor(rhs)
+            x = self._factor(rhs)
         self.stats.solves += 1
         self.stats.solve_seconds += time.perf_counter() - t0
-        return x
-
-    def _preconditioned(self, rhs, x0):
-        """CG on the current matrix preconditioned by the last factor; None if too slow."""
-        if not np.any(rhs):
-            return np.zeros_like(rhs)
-        n = len(rhs)
-        factor = self._factor
-        preconditioner = spla.LinearOperator((n, n), matvec=lambda v: factor(v), dtype=np.float64)
-        count = [0]
-
-        def tick(_):
-            count[0] += 1
-
-        x, info = spla.cg(self._matrix, rhs, x0=factor(rhs) if x0 is None else x0, rtol=self.tolerance,
-                          maxiter=self.max_reuse_iterations, M=preconditioner, callback=tick)
-        self.stats.iterations += count[0]
-        if info != 0 or not np.isfinite(x).all():
-            return None
-        self.stats.extra["reused_factor_solves"] += 1
         return x
 
 
@@ -189,6 +154,8 @@ class SuperLUSolver:
     def __init__(self):
         self._lu = None
         self.stats = SolverStats("superlu")
+
+    direct = True
 
     @property
     def name(self) -> str:
@@ -203,7 +170,7 @@ class SuperLUSolver:
         self.stats.factorisations += 1
         self.stats.factor_seconds += time.perf_counter() - t0
 
-    def solve(self, rhs, x0=None):
+    def solve(self, rhs, reference_norm=None):
         t0 = time.perf_counter()
         x = self._lu.solve(rhs)
         self.stats.solves += 1
@@ -214,7 +181,10 @@ class SuperLUSolver:
 class AMGSolver:
     """Smoothed aggregation with near-nullspace ``near_nullspace`` (nf, 3), preconditioning CG
     to a relative residual ``tolerance``. ``reuse_hierarchy`` keeps the first hierarchy as the
-    preconditioner of every later matrix (cheaper set-up, more iterations)."""
+    preconditioner of every later matrix (cheaper set-up, more iterations). ``warm_start``:
+    ``solve(rhs, reference_norm)`` of a correction stops at ``tolerance`` x ``reference_norm``
+    (the size of the whole problem) rather than x ``|rhs|``: a correction needs only the
+    accuracy of the displacements it corrects."""
 
     def __init__(self, near_nullspace: np.ndarray, tolerance: float = 1e-10, max_iterations: int = 1000,
                  reuse_hierarchy: bool = False, warm_start: bool = True):
@@ -223,8 +193,8 @@ class AMGSolver:
         self._near_nullspace = near_nullspace
         self.tolerance = tolerance
         self.max_iterations = max_iterations
-        self.reuse_hierarchy = reuse_hierarchy
         self.warm_start = warm_start
+        self.reuse_hierarchy = reuse_hierarchy
         self._hierarchy = None
         from threadpoolctl import ThreadpoolController
 
@@ -233,6 +203,8 @@ class AMGSolver:
         self._threadpools = ThreadpoolController()
         self._matrix = None
         self.stats = SolverStats("amg-cg")
+
+    direct = False  # solve() always works on the last matrix given to update()
 
     @property
     def name(self) -> str:
@@ -251,15 +223,16 @@ class AMGSolver:
         self.stats.factorisations += 1
         self.stats.factor_seconds += time.perf_counter() - t0
 
-    def solve(self, rhs, x0=None):
+    def solve(self, rhs, reference_norm=None):
         t0 = time.perf_counter()
         residuals: list[float] = []
         norm = np.linalg.norm(rhs)
         if norm == 0.0:
             return np.zeros_like(rhs)
         preconditioner = self._hierarchy.aspreconditioner(cycle="V")
+        atol = self.tolerance * reference_norm if (self.warm_start and reference_norm) else 0.0
         with self._threadpools.limit(limits=1, user_api="blas"):
-            x, info = spla.cg(self._matrix, rhs, x0=x0 if self.warm_start else None, rtol=self.tolerance,
+            x, info = spla.cg(self._matrix, rhs, rtol=self.tolerance, atol=atol,
                               maxiter=self.max_iterations, M=preconditioner,
                               callback=lambda xk: residuals.append(0.0))
         self.stats.iterations += len(residuals)
@@ -285,10 +258,10 @@ def make_solver(kind, n_free: int, near_nullspace: np.ndarray | None = None, **o
             raise InputError("solver 'cholmod' needs scikit-sparse (pip install 'latticefrac[cholmod]', "
                              "with Debian's libsuitesparse-dev installed)")
         return CholmodSolver(**{k: v for k, v in options.items()
-                                if k in ("reuse_analysis", "reuse_factor", "max_reuse_iterations", "tolerance")})
+                                if k in ("reuse_analysis", "mode")})
     if kind is SolverKind.SUPERLU:
         return SuperLUSolver()
     if near_nullspace is None:
         raise InputError("solver 'amg' needs the rigid-body modes as near-nullspace")
     return AMGSolver(near_nullspace, **{k: v for k, v in options.items()
-                                        if k not in ("reuse_analysis", "reuse_factor", "max_reuse_iterations")})
+                                        if k not in ("reuse_analysis", "mode")})

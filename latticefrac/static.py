@@ -6,11 +6,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from latticefrac import assembly, elements
+from latticefrac.checks import _show, components
 from latticefrac.constraints import check_rigid_body_suppressed
 from latticefrac.dofs import rigid_body_modes
-from latticefrac.errors import SolverError
+from latticefrac.errors import SolverError, UnderConstrainedError
 from latticefrac.problem import Problem
 from latticefrac.solvers import make_solver
 
@@ -18,7 +20,8 @@ from latticefrac.solvers import make_solver
 @dataclass(frozen=True, eq=False)
 class Model:
     """Everything built once per problem: Gauss-point geometry, pattern, free/prescribed split,
-    and the preallocated element matrices and CSR values."""
+    the preallocated element matrices and CSR values, and the full and free-free CSR matrices
+    that share those values (refilled in place, never rebuilt)."""
 
     problem: Problem
     geometry: elements.ElementGeometry
@@ -27,6 +30,8 @@ class Model:
     element_matrices: np.ndarray  # (m, 6, 6)
     data: np.ndarray  # (nnz,) full CSR values
     free_data: np.ndarray  # (nnz_ff,)
+    full_matrix: sp.csr_matrix  # (3n, 3n) over data
+    free_free_matrix: sp.csr_matrix  # (nf, nf) over free_data
     timings: dict
 
     def assemble(self, secant_ratio=None, element_ids=None, node_ids=None):
@@ -36,8 +41,8 @@ class Model:
         elements.element_stiffness(self.geometry, mat.normal_modulus, mat.shear_modulus,
                                    secant_ratio, element_ids, out=self.element_matrices)
         assembly.refill(self.pattern, self.problem.lattice.elements, self.element_matrices, self.data, node_ids)
-        full = self.pattern.matrix(self.data)
-        return full, self.split.free_matrix(self.data, out=self.free_data)
+        self.split.gather(self.data, self.free_data)
+        return self.full_matrix, self.free_free_matrix
 
 
 def build_model(problem: Problem) -> Model:
@@ -50,8 +55,35 @@ def build_model(problem: Problem) -> Model:
     split = assembly.partition(pattern, problem.supports.dofs)
     t["pattern_seconds"] = time.perf_counter() - t0
     m = problem.lattice.n_elements
-    return Model(problem, geometry, pattern, split, np.zeros((m, 6, 6)), np.zeros(pattern.nnz),
-                 np.zeros(len(split.gather_index)), t)
+    data, free_data = np.zeros(pattern.nnz), np.zeros(len(split.gather_index))
+    return Model(problem, geometry, pattern, split, np.zeros((m, 6, 6)), data, free_data, pattern.matrix(data),
+                 split.free_matrix(data, out=free_data), t)
+
+
+def check_shear_free_rotation(problem: Problem, geometry: elements.ElementGeometry) -> None:
+    """With E_s = 0 only the normal springs resist, and turning every particle of a connected
+    group by the same angle without translating it opens no facet whose normal lies along its
+    member (Voronoi and structured lattices; dual-mesh facets are oblique and resist it).
+    Raise UnderConstrainedError naming such a group if none of its rotations is prescribed."""
+    if problem.material.shear_modulus != 0:
+        return
+    lat = problem.lattice
+    turn = np.zeros(lat.n_dofs)
+    turn[2::3] = 1.0
+    jump, _ = elements.facet_jumps_and_stresses(geometry, lat, turn, problem.material.normal_modulus, 0.0)
+    resisting = np.abs(jump[:, :, 0]).max(axis=1) > 1e-9 * geometry.length
+    count, label = components(lat.n_nodes, lat.elements)
+    rotation_held = np.zeros(count, dtype=bool)
+    held = problem.supports.dofs[problem.supports.dofs % 3 == 2] // 3
+    rotation_held[label[held]] = True
+    rotation_held[label[lat.elements[resisting, 0]]] = True
+    for group in np.flatnonzero(~rotation_held):
+        members = np.flatnonzero(label == group)
+        where = "the whole lattice" if count == 1 else f"a group of {len(members)} particles (nodes {_show(members)})"
+        raise UnderConstrainedError(
+            f"shear_modulus (E_s) is 0: with normal springs only, {where} can turn as a rigid set of "
+            f"particles about their own centres, and no rotation of it is prescribed. Prescribe one, "
+            f"e.g. rotation of node {members[0]}, or give E_s > 0")
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,6 +116,7 @@ def solve(problem: Problem, solver="auto", model: Model | None = None, stresses:
     lat = problem.lattice
     check_rigid_body_suppressed(lat.nodes, lat.elements, problem.supports.dofs)
     model = build_model(problem) if model is None else model
+    check_shear_free_rotation(problem, model.geometry)
     timings = dict(model.timings)
     t0 = time.perf_counter()
     full, kff = model.assemble()

@@ -1,5 +1,7 @@
 """Fracture: softening laws, the secant driver, energy, irreversibility, the fracture scenes."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -179,8 +181,19 @@ def test_partial_refill_and_solver_reuse_change_nothing():
         np.testing.assert_allclose(a.displacement, b.displacement, rtol=0, atol=1e-12 * np.abs(b.displacement).max())
         np.testing.assert_array_equal(a.damage > 0, b.damage > 0)
     assert reference[-1].cracked_gauss_points > 0
+    # AMG refactorises (sets up) at every iteration: the same iterates as a direct solver that
+    # does not keep its factor
+    plain = dataclasses.replace(problem, options=dataclasses.replace(problem.options, reuse_factor=False))
+    refactored = list(fracture.run(plain, solver=solver))
     amg = list(fracture.run(problem, solver="amg", tolerance=1e-12))
-    assert abs(amg[-1].load - reference[-1].load) <= 1e-6 * abs(reference[-1].load)
+    assert [s.iterations for s in amg] == [s.iterations for s in refactored]
+    assert [s.factorisations for s in amg] == [s.iterations for s in amg]
+    assert abs(amg[-1].load - refactored[-1].load) <= 1e-6 * abs(refactored[-1].load)
+    # keeping the factor changes the iterates, not the answer beyond the residual tolerance
+    peak = max(s.load for s in refactored)
+    assert sum(s.factorisations for s in reference) < sum(s.factorisations for s in refactored)
+    for a, b in zip(reference, refactored):
+        assert abs(a.load - b.load) <= 5 * problem.options.residual_tolerance * peak
 
 
 def test_fully_detached_particle_is_reported_and_the_solve_stays_regular():

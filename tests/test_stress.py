@@ -9,15 +9,19 @@ import numba
 import numpy as np
 import pytest
 
-from latticefrac import fracture, generate
+from pathlib import Path
+
+from latticefrac import fracture, generate, static
 from latticefrac.constraints import prescribe
-from latticefrac.errors import GeometryError
+from latticefrac.errors import GeometryError, UnderConstrainedError
 from latticefrac.kernels import options as kernel_options
 from latticefrac.params import resolve
+from latticefrac.problem import ElasticMaterial, Problem
 from latticefrac.scenes import fracture as scenes
 
 TINY = {"width": "20", "height": "20", "notch_depth": "3", "min_distance": "2.5", "final_displacement": "0.04",
         "steps": "80", "stop_fraction": "0.02"}
+FIXTURES = Path(__file__).parent / "fixtures"
 FIELDS = ("displacement", "jump", "stress", "damage", "kappa")
 
 
@@ -53,16 +57,37 @@ def test_shear_to_normal_ratio_ten_runs():
 def test_zero_shear_modulus_runs_once_rotations_are_held():
     problem = tiny_panel(shear_modulus=0.0)
     # with E_s = 0 a uniform rotation of every particle strains no spring: the panel's
-    # supports hold translations only, and the run stops at once saying so
-    first = list(fracture.run(problem))
-    assert len(first) == 1 and not first[0].converged
-    assert "not positive definite" in first[0].message or "mechanism" in first[0].message
+    # supports hold translations only, and the run refuses to start, naming the cause
+    with pytest.raises(UnderConstrainedError, match=r"shear_modulus \(E_s\) is 0.*rotation of node"):
+        next(fracture.run(problem))
     bottom = problem.lattice.node_set("bottom")
     held = dataclasses.replace(problem, fixed=problem.fixed.merged(prescribe(bottom, 2)))
     steps = list(fracture.run(held))
     assert_finite(steps)
     assert all(s.converged for s in steps)
     assert max(s.load for s in steps) > 0 and steps[-1].cracked_gauss_points > 0
+
+
+def test_zero_shear_modulus_check_spares_oblique_facets():
+    # dual-mesh facets are oblique to their members: a uniform rotation opens them, so E_s = 0
+    # with translation supports is a regular problem there and must not be refused
+    import meshio
+
+    mesh = meshio.read(FIXTURES / "plate.msh")
+    lattice = generate.mesh_dual_lattice(mesh)
+    bottom = lattice.node_set("bottom")
+    supports = prescribe(bottom, 0).merged(prescribe(bottom, 1)).merged(prescribe(lattice.node_set("top"), 1, 0.01))
+    result = static.solve(Problem(lattice, ElasticMaterial(1000.0, 0.0), 2, supports))
+    assert np.isfinite(result.displacement).all() and result.relative_residual < 1e-8
+
+
+def test_zero_shear_modulus_elastic_solve_names_the_free_rotation():
+    lattice = generate.square_lattice(4.0, 4.0, 4, 4)
+    x = lattice.nodes[:, 0]
+    left, right = np.flatnonzero(x < 0.1), np.flatnonzero(x > x.max() - 0.1)
+    supports = prescribe(left, 0).merged(prescribe(left, 1)).merged(prescribe(right, 0, 0.01))
+    with pytest.raises(UnderConstrainedError, match="shear_modulus"):
+        static.solve(Problem(lattice, ElasticMaterial(1000.0, 0.0), 2, supports))
 
 
 def _points_with_near_pair(gap):

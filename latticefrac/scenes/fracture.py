@@ -106,11 +106,18 @@ class FractureMaterialParams:
     gauss_points: int = param(2, "Gauss points per facet", choices=(1, 2, 3))
     thickness: float = param(1.0, "out-of-plane thickness, mm")
     solver: str = param("auto", "linear solver", choices=SOLVERS)
+    residual_tolerance: float = param(1e-3, "secant iteration: out-of-balance force / force at the prescribed dofs")
+    reuse_factor: bool = param(True, "secant iterations go on with the last factorisation while it converges fast")
 
     def __post_init__(self):
         check_positive(self, "normal_modulus", "tensile_strength", "fracture_energy", "thickness")
         ElasticMaterial(self.normal_modulus, self.shear_modulus)
         _check_law(self)
+        self.secant_options()
+
+    def secant_options(self, **more) -> fracture.SecantOptions:
+        return fracture.SecantOptions(residual_tolerance=self.residual_tolerance, reuse_factor=self.reuse_factor,
+                                      **more)
 
     def material(self) -> ElasticMaterial:
         return ElasticMaterial(self.normal_modulus, self.shear_modulus)
@@ -150,7 +157,7 @@ def tension_problem(p: TensionParams):
     problem = fracture.FractureProblem(
         lat, p.material(), p.softening(), fixed, 3 * top + 1,
         fracture.uniform_targets(p.final_displacement, p.steps), p.gauss_points,
-        strength_factor=np.where(weak, p.weak_factor, 1.0))
+        strength_factor=np.where(weak, p.weak_factor, 1.0), options=p.secant_options())
     return problem, ny, weak
 
 
@@ -242,7 +249,7 @@ def panel_problem(p: PanelParams):
     fixed = prescribe(bottom, 0).merged(prescribe(bottom, 1))
     if p.top_platen:
         fixed = fixed.merged(prescribe(top, 0))
-    options = fracture.SecantOptions(stop_fraction=p.stop_fraction)
+    options = p.secant_options(stop_fraction=p.stop_fraction)
     problem = fracture.FractureProblem(lat, p.material(), p.softening(), fixed,
                                        3 * top + 1, fracture.uniform_targets(p.final_displacement, p.steps),
                                        p.gauss_points, options=options)
@@ -324,7 +331,7 @@ def mesh_problem(p: MeshParams):
         fixed = fixed.merged(prescribe(loaded_nodes, 1 - axis))
     return fracture.FractureProblem(lat, p.material(), p.softening(), fixed,
                                     3 * loaded_nodes + axis, fracture.uniform_targets(p.final_displacement, p.steps),
-                                    p.gauss_points)
+                                    p.gauss_points, options=p.secant_options())
 
 
 def run_mesh(p: MeshParams, progress=None, observers=()) -> SceneResult:
