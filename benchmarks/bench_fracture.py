@@ -1,87 +1,173 @@
-"""What each reuse buys in a fracture run: the double-edge-notched scene run side by side with
-every reuse on (the default) and with one switched off at a time.
+"""Solver choice and reuse in one fracture run: the same scene, lattice and load steps run with
+each linear solver and with one reuse switched off at a time.
 
-    .venv/bin/python benchmarks/bench_fracture.py [--set key=value ...] [--out benchmarks/results/fracture.json]
+    .venv/bin/python benchmarks/bench_fracture.py [--scene double-edge-notched|direct-tension]
+        [--set key=value ...] [--variants NAME,NAME] [--no-readme] [--out benchmarks/results/fracture.json]
 
-Reuses: the sparsity pattern (always; built once per run), the fill-reducing analysis of
-CHOLMOD (``reuse_analysis``), the last Cholesky factor as CG preconditioner
-(``reuse_factor``), refilling only the elements whose moduli changed (``partial_assembly``),
-the AMG hierarchy (``reuse_hierarchy``) and the last solution as initial guess (``warm_start``).
+Variants: CHOLMOD keeping its factor across secant iterations while that converges fast
+(``SecantOptions.reuse_factor``, the default) or refactorising every iteration; simplicial
+(default below 30k unknowns) or supernodal; with and without reuse of the fill-reducing analysis
+(``reuse_analysis``); partial or full refill (``partial_assembly``); SuperLU; AMG-preconditioned
+CG with a new hierarchy per iteration or the first one reused (``reuse_hierarchy``), with and
+without the warm start (a correction solved to the accuracy of the whole problem, not of
+itself); and ``auto``. Each variant runs in a fresh process (spawned), so that its peak RSS is
+its own; the JIT warm-up on a tiny panel is timed apart in that process. Answers are compared
+with the first variant: the largest load difference over the run / peak.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import multiprocessing
 import os
-import platform
+import resource
+import sys
 import time
 from pathlib import Path
 
+import numpy as np
 
-from latticefrac import fracture
-from latticefrac.params import parse_assignments, resolve
-from latticefrac.scenes import fracture as scenes
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
 
+from bench_core import busy_cpu_seconds, children_cpu_seconds, machine  # noqa: E402
+from readme_section import write_marked_section  # noqa: E402
+
+SCENES = {"double-edge-notched": ("PanelParams", {"steps": "60", "final_displacement": "0.006"}),
+          "direct-tension": ("DirectTensionParams", {})}
+
+# name, solver, solver options, secant option overrides, partial assembly
 VARIANTS = [
-    ("cholmod, refactorise (default below 1M unknowns)", "cholmod", {}),
-    ("cholmod, reuse factor as CG preconditioner", "cholmod", {"reuse_factor": True}),
-    ("cholmod, no analysis reuse, refactorise", "cholmod", {"reuse_factor": False, "reuse_analysis": False}),
-    ("cholmod, full reassembly", "cholmod", {"partial_assembly": False}),
-    ("amg-cg, warm start", "amg", {}),
-    ("amg-cg, hierarchy reused", "amg", {"reuse_hierarchy": True}),
-    ("amg-cg, cold start", "amg", {"warm_start": False}),
+    ("cholmod, keep factor (default)", "cholmod", {}, {}, True),
+    ("cholmod, refactorise every iteration", "cholmod", {}, {"reuse_factor": False}, True),
+    ("cholmod supernodal, keep factor", "cholmod", {"mode": "supernodal"}, {}, True),
+    ("cholmod supernodal, refactorise every iteration", "cholmod", {"mode": "supernodal"}, {"reuse_factor": False}, True),
+    ("cholmod, no analysis reuse, refactorise every iteration", "cholmod", {"reuse_analysis": False},
+     {"reuse_factor": False}, True),
+    ("cholmod, keep factor, full refill", "cholmod", {}, {}, False),
+    ("superlu, keep factor", "superlu", {}, {}, True),
+    ("amg-cg, new hierarchy per iteration, warm start", "amg", {}, {}, True),
+    ("amg-cg, new hierarchy per iteration, no warm start", "amg", {"warm_start": False}, {}, True),
+    ("amg-cg, first hierarchy reused, warm start", "amg", {"reuse_hierarchy": True}, {}, True),
+    ("auto", "auto", {}, {}, True),
 ]
 
 
-def measure(problem, solver, options):
-    options = dict(options)
-    partial = options.pop("partial_assembly", True)
+def _problem(scene, overrides):
+    from latticefrac.params import resolve
+    from latticefrac.scenes import fracture as scenes
+
+    cls, defaults = SCENES[scene]
+    params = resolve(getattr(scenes, cls), {**defaults, **overrides})
+    return scenes.panel_problem(params), params
+
+
+def _child(scene, overrides, variant, queue):
+    from latticefrac import fracture
+    from latticefrac.params import resolve
+    from latticefrac.scenes import fracture as scenes
+
+    name, solver, solver_options, secant, partial = variant
     t0 = time.perf_counter()
-    steps = list(fracture.run(problem, solver=solver, partial_assembly=partial, **options))
+    warm = resolve(scenes.PanelParams, {"width": "10", "height": "10", "notch_depth": "2", "min_distance": "2",
+                                        "steps": "3", "final_displacement": "0.002"})
+    list(fracture.run(scenes.panel_problem(warm), solver=solver, **solver_options))
+    warmup = time.perf_counter() - t0
+    problem, _ = _problem(scene, overrides)
+    problem = dataclasses.replace(problem, options=dataclasses.replace(problem.options, **secant))
+    t0 = time.perf_counter()
+    steps = list(fracture.run(problem, solver=solver, partial_assembly=partial, **solver_options))
     wall = time.perf_counter() - t0
     stats = steps[-1].solver
-    return {
-        "wall_seconds": wall, "steps": len(steps), "iterations": int(sum(s.iterations for s in steps)),
-        "factorisations": int(stats["factorisations"]), "solver_iterations": int(stats["iterations"]),
+    queue.put({
+        "variant": name, "warmup_seconds": warmup, "wall_seconds": wall, "steps": len(steps),
+        "iterations": int(sum(s.iterations for s in steps)), "solver": stats["name"],
+        "factorisations": int(stats["factorisations"]), "cg_iterations": int(stats["iterations"]),
         "factor_seconds": stats["factor_seconds"], "solve_seconds": stats["solve_seconds"],
-        "peak_load": float(max(s.load for s in steps)), "dissipated_energy": steps[-1].dissipated_energy,
-        "all_converged": all(s.converged for s in steps),
-    }
+        "peak_load": float(max(s.load for s in steps)), "loads": [float(s.load) for s in steps],
+        "dissipated_energy": steps[-1].dissipated_energy, "all_converged": all(s.converged for s in steps),
+        "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
+    })
+
+
+def run_variant(scene, overrides, variant):
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_child, args=(scene, overrides, variant, queue))
+    busy0, children0, t0 = busy_cpu_seconds(), children_cpu_seconds(), time.perf_counter()
+    proc.start()
+    row = queue.get()
+    proc.join()
+    own = children_cpu_seconds() - children0
+    row["others_cores"] = max(0.0, (busy_cpu_seconds() - busy0 - own) / (time.perf_counter() - t0))
+    return row
+
+
+def table(rows, scene, params, problem) -> str:
+    base = rows[0]
+    ref = np.array(base["loads"])
+    lines = [
+        f"Scene `{scene}`: {problem.lattice.n_nodes} particles, {3 * problem.lattice.n_nodes - len(problem.fixed.dofs) - len(problem.loaded_dofs)} free DOF, "
+        f"{params.steps} steps to {params.final_displacement} mm, residual tolerance {problem.options.residual_tolerance:g}. "
+        "Wall: the fracture run alone (model build included, JIT warm-up apart); factor s and solve s: "
+        "CHOLMOD/SuperLU factorisations or AMG set-ups, and solves (CG for AMG); peak RSS of the variant's own "
+        "process (Python, Numba and the libraries included); \"others\": CPU cores other processes used meanwhile. "
+        "Load difference: max over steps |F - F_default| / peak.",
+        "",
+        "| variant | wall | x default | warm-up | secant iterations | factorisations | CG iterations | factor s | solve s | peak RSS | peak load | load difference | others |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        loads = np.array(r["loads"])
+        n = min(len(loads), len(ref))
+        diff = float(np.abs(loads[:n] - ref[:n]).max() / max(ref.max(), 1e-300))
+        lines.append(
+            f"| {r['variant']} | {r['wall_seconds']:.2f} s | {r['wall_seconds'] / base['wall_seconds']:.2f} | "
+            f"{r['warmup_seconds']:.2f} s | {r['iterations']} | {r['factorisations']} | {r['cg_iterations']} | "
+            f"{r['factor_seconds']:.2f} | {r['solve_seconds']:.2f} | {r['peak_rss_gb']:.2f} GB | "
+            f"{r['peak_load']:.5g} N | {diff:.1e} | {r['others_cores']:.2f} |")
+    return "\n".join(lines)
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--set", action="append", help="scene parameter overrides")
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scene", choices=sorted(SCENES), default="double-edge-notched")
+    parser.add_argument("--set", action="append", default=[], help="scene parameter overrides KEY=VALUE")
+    parser.add_argument("--variants", help="comma-separated variant names (default: all)")
     parser.add_argument("--out", default="benchmarks/results/fracture.json")
+    parser.add_argument("--no-readme", action="store_true")
     args = parser.parse_args()
-    overrides = {"steps": "60", "final_displacement": "0.006"}
-    overrides.update(parse_assignments(args.set))
-    params = resolve(scenes.PanelParams, overrides)
-    problem = scenes.panel_problem(params)
-    warm = resolve(scenes.PanelParams, {"width": "10", "height": "10", "notch_depth": "2", "min_distance": "2",
-                                        "steps": "3", "final_displacement": "0.002"})
-    for solver in ("cholmod", "amg"):
-        list(fracture.run(scenes.panel_problem(warm), solver=solver))
+    from latticefrac.params import parse_assignments
+
+    overrides = parse_assignments(args.set)
+    problem, params = _problem(args.scene, overrides)
+    chosen = VARIANTS if not args.variants else [v for v in VARIANTS if v[0] in args.variants.split(",")]
     rows = []
-    for name, solver, options in VARIANTS:
-        row = {"variant": name, **measure(problem, solver, options)}
+    started = time.time()
+    for variant in chosen:
+        row = run_variant(args.scene, overrides, variant)
         rows.append(row)
-        print(f"{name:<42} {row['wall_seconds']:7.2f} s  iterations {row['iterations']:5d}  "
-              f"factorisations {row['factorisations']:5d}  peak {row['peak_load']:.6g} N", flush=True)
-    base = rows[0]["wall_seconds"]
+        print(f"{row['variant']:<58} {row['wall_seconds']:7.2f} s  iterations {row['iterations']:5d}  "
+              f"factorisations {row['factorisations']:5d}  peak {row['peak_load']:.6g} N  others {row['others_cores']:.2f}",
+              flush=True)
+    m = machine()
+    header = (f"Machine: {m['nproc']} x {m['cpu']}, {m['memory_gb']:.0f} GiB; Python {m['python']}, "
+              + ", ".join(f"{k} {v}" for k, v in m["versions"].items())
+              + f"; latticefrac {m['commit']}; started {time.strftime('%Y-%m-%d %H:%M', time.localtime(started))}; "
+              f"whole run {time.time() - started:.0f} s.")
+    command = "`.venv/bin/python benchmarks/bench_fracture.py" + (f" --scene {args.scene}" if args.scene != "double-edge-notched" else "") \
+        + "".join(f" --set {s}" for s in args.set) + "`"
+    text = "\n".join([header, "", f"Regenerate: {command}", "", table(rows, args.scene, params, problem)])
     print()
-    print(f"Double-edge-notched, {problem.lattice.n_nodes} particles, {params.steps} steps to "
-          f"{params.final_displacement} mm; load average {os.getloadavg()[0]:.2f}; {platform.node()}")
-    print("| variant | wall s | x default | secant iterations | factorisations | solver (CG) iterations | factor s | solve s | peak load N |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['variant']} | {r['wall_seconds']:.2f} | {r['wall_seconds'] / base:.2f} | {r['iterations']} | "
-              f"{r['factorisations']} | {r['solver_iterations']} | {r['factor_seconds']:.2f} | "
-              f"{r['solve_seconds']:.2f} | {r['peak_load']:.6g} |")
+    print(text)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"parameters": overrides, "particles": problem.lattice.n_nodes,
-                                          "load_average": os.getloadavg(), "rows": rows}, indent=2))
+    Path(args.out).write_text(json.dumps({"scene": args.scene, "parameters": overrides, "rows": rows}, indent=2))
+    if not args.no_readme:
+        mark = f"bench_fracture_{args.scene.replace('-', '_')}"
+        heading = f"### Solvers and reuse on one fracture run: `{args.scene}`\n\n"
+        write_marked_section(HERE / "README.md", f"<!-- {mark}:start -->", f"<!-- {mark}:end -->", text, heading)
 
 
 if __name__ == "__main__":

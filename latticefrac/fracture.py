@@ -160,7 +160,9 @@ class StepResult:
     jump, stress (m, g, 2) normal/tangential (mm, MPa); damage (m, g) = 1 - secant ratio;
     kappa (m, g) largest opening (mm); cracked_gauss_points: kappa beyond onset;
     detached_particles: particles held only by floor-stiffness springs; floor_force (N): the
-    largest force that floor springs carry across the cracked facets; energies in N mm.
+    largest force that floor springs carry across the cracked facets; energies in N mm;
+    message: why the step failed, or on a converged step a note (substeps rescued by
+    monotone iterations).
     """
 
     step: int
@@ -242,6 +244,9 @@ def check_element_size(problem: FractureProblem, geometry: elements.ElementGeome
             f"elements {_show(too_long)}")
 
 
+SHEAR_PATH_INTERVALS = 16
+
+
 class _Stepper:
     """The mutable state of one run, kept out of the public data."""
 
@@ -269,7 +274,7 @@ class _Stepper:
         self.load = 0.0
         self.external_work = 0.0
         self.shear_dissipation = 0.0
-        self.shear_jump_sq = np.zeros(shape)
+        self.jump = np.zeros(shape + (2,))  # of the committed state
         self.free = self.model.split.free
         self.prescribed = supports.dofs
         self.pattern_values = np.zeros(lat.n_dofs)
@@ -282,17 +287,23 @@ class _Stepper:
         self.changed_since_factor = 0  # elements refilled since the last factorisation
         self.factor_rate = None  # residual reduction of the last iteration that refactorised
         self.factored = False
+        self.stale_iterations = 0  # iterations since the last factorisation
 
     def secant_ratio(self, kappa):
         """r(kappa) (m, g): sigma(kappa) / (E_n kappa / L) where kappa > w0, else 1; floored."""
         ratio = np.ones(kappa.shape)
         cracked = np.flatnonzero(kappa > self.w0)  # few of all Gauss points: work on those only
         if len(cracked):
-            k = kappa.ravel()[cracked]
-            envelope = self.problem.law.envelope(k, self.w0.ravel()[cracked], self.strength.ravel()[cracked])
-            ratio.ravel()[cracked] = np.maximum(envelope * self.gauss_length[cracked]
-                                                / (self.problem.material.normal_modulus * k), self.floor)
+            ratio.ravel()[cracked] = self._cracked_ratio(kappa.ravel()[cracked], cracked)
         return ratio
+
+    def _cracked_ratio(self, kappa, points):
+        """r at openings kappa (any shape, beyond onset) of the flat Gauss points ``points``
+        (kappa.shape[0],)."""
+        pick = (slice(None),) + (None,) * (kappa.ndim - 1)
+        envelope = self.problem.law.envelope(kappa, self.w0.ravel()[points][pick], self.strength.ravel()[points][pick])
+        return np.maximum(envelope * self.gauss_length[points][pick] / (self.problem.material.normal_modulus * kappa),
+                          self.floor)
 
     def _assemble(self, ratio):
         """Refill the matrices for ``ratio``: only the elements whose ratio changed since the
@@ -308,17 +319,19 @@ class _Stepper:
 
     def _needs_factor(self, last_rate) -> bool:
         """Whether the next iteration should refactorise the secant matrix or go on with the
-        last factor. Decisions use residual reductions only, never timings, so that runs are
-        repeatable: an iteration with the last factor costs about 1 / (1 + refactor_cost) of
+        last factor. An iteration with the last factor costs about 1 / (1 + refactor_cost) of
         one that refactorises, so the old factor is kept while its residual reduction per
         iteration, raised to the power 1 + refactor_cost, beats the reduction measured on the
-        last iteration that refactorised."""
+        last iteration of the step that refactorised, and for at most refactor_cost
+        iterations in a row (a fresh factor's reduction changes as cracks open, so it is
+        measured again). Decisions use residual reductions only, never timings, so that runs
+        are repeatable."""
         opts = self.problem.options
         if not (opts.reuse_factor and self.linear.direct and self.factored):
             return True
         if not self.changed_since_factor or last_rate is None:
             return False
-        if last_rate >= 1.0 or self.factor_rate is None:
+        if last_rate >= 1.0 or self.factor_rate is None or self.stale_iterations >= opts.refactor_cost:
             return True
         fresh = min(max(self.factor_rate, 1e-3), 1.0 - 1e-9)
         return np.log(last_rate) * (1.0 + opts.refactor_cost) > np.log(fresh)
@@ -359,6 +372,9 @@ class _Stepper:
                 self.linear.update(self.kff)
                 self.changed_since_factor = 0
                 self.factored = True
+                self.stale_iterations = 0
+            else:
+                self.stale_iterations += 1
             u[free] += self.linear.solve(-internal[free], np.linalg.norm(internal[self.prescribed]))
             if not np.isfinite(u).all():
                 raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
@@ -394,23 +410,39 @@ class _Stepper:
         open_cracks = (kappa_prev > self.w0) & (growth > 0)
         return np.where(open_cracks, self.kappa + growth, self.kappa)
 
+    def _shear_dissipation(self, kappa, jump, intervals=SHEAR_PATH_INTERVALS):
+        """Energy (N mm) the shear springs release in a step: as the ratio r drops, a spring at
+        slip s gives up 1/2 E_s s^2 (-dr) / L per area. Only the step's end points are known;
+        along the step the normal opening and the slip are taken to move linearly from the
+        committed state to the new one, kappa following the opening once it exceeds the
+        committed kappa, and the Stieltjes integral of s^2 dr is summed over ``intervals``
+        pieces. (A trapezoid over the step's end points charged a facet that breaks and then
+        slides far in one step with energy it never stored.)"""
+        grown = np.flatnonzero(kappa > self.kappa)
+        if len(grown) == 0:
+            return 0.0
+        k_old, k_new = self.kappa.ravel()[grown], kappa.ravel()[grown]
+        w_old = self.jump[:, :, 0].ravel()[grown]
+        s_old, s_new = self.jump[:, :, 1].ravel()[grown], jump[:, :, 1].ravel()[grown]
+        edges = np.linspace(0.0, 1.0, intervals + 1)
+        path = np.maximum(k_old[:, None], w_old[:, None] + edges * (k_new - w_old)[:, None])
+        ratio = np.ones(path.shape)
+        beyond = path > self.w0.ravel()[grown][:, None]
+        rows = np.nonzero(beyond)[0]
+        ratio[beyond] = self._cracked_ratio(path[beyond], grown[rows])
+        middle = 0.5 * (edges[1:] + edges[:-1])
+        slip_sq = (s_old[:, None] + middle * (s_new - s_old)[:, None]) ** 2
+        release = np.sum(slip_sq * (ratio[:, :-1] - ratio[:, 1:]), axis=1)
+        wf = self.geometry.weight_factor.ravel()[grown]
+        return float(0.5 * self.problem.material.shear_modulus * np.sum(wf * release))
+
     def commit(self, lam, u, kappa, jump):
-        mat = self.problem.material
         ratio = self.secant_ratio(kappa)
         reactions = self.full @ u
         load = float(reactions[self.loaded] @ self.problem.pattern)
         self.external_work += 0.5 * (load + self.load) * (lam - self.lam)
-        # the shear spring loses stiffness as the ratio drops: dD = 1/2 E_s s^2 (-d ratio) / L per
-        # area, s^2 by the trapezoid over the step. Known limit (benchmarks/stress/README.md): a
-        # facet that breaks and then slides far within one step is charged energy it never
-        # stored; the slip before the step alone under-counts gradual damage (1.9 % balance
-        # error on the notched-panel test against 0.4 %), so the trapezoid stays until the
-        # step is cut at such events.
-        shear_sq = jump[:, :, 1] ** 2
-        drop = self.ratio - ratio
-        self.shear_dissipation += float(np.sum(0.5 * mat.shear_modulus * self.geometry.weight_factor * drop
-                                               * 0.5 * (shear_sq + self.shear_jump_sq)))
-        self.shear_jump_sq = shear_sq
+        self.shear_dissipation += self._shear_dissipation(kappa, jump)
+        self.jump = jump
         self.previous = (self.lam, self.kappa)
         self.u, self.kappa, self.ratio, self.lam, self.load = u, kappa, ratio, lam, load
         return reactions
@@ -434,7 +466,7 @@ def run(problem: FractureProblem, solver="auto", partial_assembly: bool = True,
         t0 = time.perf_counter()
         factor_before = state.linear.stats.factorisations
         start = state.lam
-        level, substeps, iterations, onset_cuts = 0, 0, 0, 0
+        level, substeps, iterations, onset_cuts, rescued = 0, 0, 0, 0, 0
         message = ""
         converged = True
         while state.lam != target:
@@ -456,6 +488,7 @@ def run(problem: FractureProblem, solver="auto", partial_assembly: bool = True,
                     # where the plain iteration oscillates (it may crack a little too much)
                     ok, u, kappa, jump, its = state.iterate(nxt, True)
                     iterations += its
+                    rescued += bool(ok)
             except LatticeFracError as exc:
                 ok, its, message = False, 0, f"{type(exc).__name__}: {exc}"
                 converged = False
@@ -472,6 +505,9 @@ def run(problem: FractureProblem, solver="auto", partial_assembly: bool = True,
                            f"{opts.max_iterations} secant iterations even after {opts.max_cuts} halvings "
                            f"(last increment {increment:.3g} mm, reached {state.lam:.6g} mm)")
                 break
+        if converged and rescued:
+            message = (f"{rescued} substep(s) converged only with monotone damage growth: damage there may "
+                       "exceed the equilibrium's, which the energy balance error shows")
         result = _step_result(state, step, iterations, state.linear.stats.factorisations - factor_before,
                               substeps, converged, message, time.perf_counter() - t0)
         peak = max(peak, result.load)

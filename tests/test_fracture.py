@@ -54,6 +54,29 @@ def test_single_facet_follows_the_law_and_dissipates_its_integral(law_cls, openi
     assert max(abs(s.energy_balance_error) for s in steps) < 1e-2
 
 
+def test_shear_dissipation_does_not_depend_on_the_step_size():
+    # an oblique pull: the facet opens and slides, and breaks within a single step when the
+    # steps are coarse. The shear springs' dissipation is a path integral of s^2 dr; charging
+    # the end-of-step slip to the whole drop of r overcounted it 4x at 8 steps (16x at 4)
+    lat = Lattice(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0, 1]]),
+                  np.array([[[0.5, -0.5], [0.5, 0.5]]]), 1.0)
+    fixed = prescribe([0], 0).merged(prescribe([0], 1)).merged(prescribe([0], 2))
+    law = ExponentialSoftening(F_N, G_F)
+    final = float(law.critical_opening(F_N / E_N, 1e-7)) * 1.05
+
+    def dissipated(n):
+        problem = fracture.FractureProblem(lat, ElasticMaterial(E_N, E_S), law, fixed, np.array([3, 4]),
+                                           np.linspace(0, final, n + 1)[1:], load_pattern=np.array([1.0, 0.5]))
+        steps = list(fracture.run(problem, solver="superlu"))
+        assert all(s.converged for s in steps)
+        return steps[-1]
+
+    fine = dissipated(4000)
+    assert fine.dissipated_energy == pytest.approx(fine.external_work, rel=5e-3)
+    assert dissipated(40).dissipated_energy == pytest.approx(fine.dissipated_energy, rel=1e-2)
+    assert dissipated(8).dissipated_energy == pytest.approx(fine.dissipated_energy, rel=0.1)
+
+
 def test_unloading_follows_the_secant_and_damage_never_heals():
     law = ExponentialSoftening(F_N, G_F)
     w0 = F_N / E_N
