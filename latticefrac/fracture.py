@@ -57,6 +57,18 @@ class SecantOptions:
     matters: where many Gauss points reach onset in the same step (a uniform bar), the first
     iterate cracks them all, and a cracked state is an equilibrium too; plain iterations let
     them close again.
+    reuse_factor: iterations go on with the last factorisation of the secant matrix while that
+    reduces the residual about as fast per unit of work as refactorising would, with
+    ``refactor_cost`` the cost of a factorisation in iterations (see ``_Stepper._needs_factor``).
+    The converged states satisfy the same test; the path between them differs, so results
+    differ within the tolerance. Measured side by side (idle machine): direct tension 1659
+    particles 32.5 -> 10.3 s, double-edge-notched 1670 particles 18.8 -> 4.8 s. Only direct
+    solvers keep a factor; AMG sets up a hierarchy per iteration (unless reuse_hierarchy).
+    stagnation_window: a (sub)step whose residual has not halved within this many iterations
+    gives up at once and is halved, instead of running to max_iterations (0 disables; never
+    applied to the monotone rescue). Measured: the slowest of 50 random panels 245 -> 56 s,
+    direct tension 11.4 -> 7.4 s, the double-edge-notched scene unchanged, one random panel
+    0.8 -> 1.2 s.
     predictor: the first iterate of a step extrapolates the openings of the cracks already open
     from the last two committed steps (the first secant stiffness is then close to the
     converged one). Measured side by side: 1127 -> 482 iterations on the tension bar, 3348 ->
@@ -75,6 +87,7 @@ class SecantOptions:
     predictor: bool = True
     reuse_factor: bool = True
     refactor_cost: float = 8.0
+    stagnation_window: int = 50
 
     def __post_init__(self):
         for name in ("residual_tolerance", "residual_ratio"):
@@ -83,7 +96,7 @@ class SecantOptions:
                 raise InputError(f"{name} must lie in (0, 1), got {v!r}")
         if self.max_iterations < 1:
             raise InputError(f"max_iterations must be >= 1, got {self.max_iterations!r}")
-        for name in ("max_cuts", "max_new_cracks", "max_onset_cuts"):
+        for name in ("max_cuts", "max_new_cracks", "max_onset_cuts", "stagnation_window"):
             if getattr(self, name) < 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if not (self.refactor_cost >= 0 and np.isfinite(self.refactor_cost)):
@@ -365,6 +378,7 @@ class _Stepper:
         internal = self.full @ u
         before = np.linalg.norm(internal[free])
         rate = None
+        history = [before]
         self.factor_rate = None  # the reduction a fresh factor gives changes from step to step
         for k in range(1, opts.max_iterations + 1):
             refactor = self._needs_factor(rate)
@@ -396,6 +410,10 @@ class _Stepper:
                 self.factor_rate = rate
             before = after
             x = g
+            history.append(after)
+            window = 0 if monotone else opts.stagnation_window
+            if window and k > window and min(history[-window:]) > 0.5 * min(history[:-window]):
+                return False, u, g, jump, k  # no progress: a smaller increment does better
         return False, u, g, jump, opts.max_iterations
 
     def _predict(self, lam):
@@ -502,7 +520,9 @@ def run(problem: FractureProblem, solver="auto", partial_assembly: bool = True,
             else:
                 converged = False
                 message = (f"step {step} (imposed displacement {target:.6g} mm) did not converge in "
-                           f"{opts.max_iterations} secant iterations even after {opts.max_cuts} halvings "
+                           f"{opts.max_iterations} secant iterations"
+                           + (f" (or stalled for {opts.stagnation_window})" if opts.stagnation_window else "")
+                           + f" even after {opts.max_cuts} halvings "
                            f"(last increment {increment:.3g} mm, reached {state.lam:.6g} mm)")
                 break
         if converged and rescued:

@@ -184,6 +184,10 @@ def test_bad_fracture_input_names_the_field():
         ExponentialSoftening(1.0, 1.0, "half")
     with pytest.raises(InputError, match="residual_tolerance"):
         fracture.SecantOptions(residual_tolerance=2.0)
+    with pytest.raises(InputError, match="stagnation_window"):
+        fracture.SecantOptions(stagnation_window=-1)
+    with pytest.raises(InputError, match="refactor_cost"):
+        fracture.SecantOptions(refactor_cost=float("nan"))
     lat = two_particles()
     with pytest.raises(InputError, match="overlap"):
         fracture.FractureProblem(lat, ElasticMaterial(), ExponentialSoftening(1.0, 1.0), prescribe([0, 1], 0),
