@@ -192,7 +192,7 @@ def bench_cholmod(kff, rhs, repeat):
 
     runs = {k: [] for k in ("analyse", "factor", "refactor", "solve")}
     for _ in range(repeat):
-        s = CholmodSolver(reuse_factor=False)  # every update refactorises
+        s = CholmodSolver()  # every update refactorises
         s.update(kff)
         runs["analyse"].append(s.stats.analyse_seconds)
         runs["factor"].append(s.stats.factor_seconds)

@@ -2,7 +2,7 @@
 each linear solver and with one reuse switched off at a time.
 
     .venv/bin/python benchmarks/bench_fracture.py [--scene double-edge-notched|direct-tension]
-        [--set key=value ...] [--variants NAME,NAME] [--no-readme] [--out benchmarks/results/fracture.json]
+        [--set key=value ...] [--variant NAME ...] [--no-readme] [--out benchmarks/results/fracture.json]
 
 Variants: CHOLMOD keeping its factor across secant iterations while that converges fast
 (``SecantOptions.reuse_factor``, the default) or refactorising every iteration; simplicial
@@ -135,7 +135,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scene", choices=sorted(SCENES), default="double-edge-notched")
     parser.add_argument("--set", action="append", default=[], help="scene parameter overrides KEY=VALUE")
-    parser.add_argument("--variants", help="comma-separated variant names (default: all)")
+    parser.add_argument("--variant", action="append", metavar="NAME",
+                        help="run only this variant (repeatable; default: all)")
     parser.add_argument("--out", default="benchmarks/results/fracture.json")
     parser.add_argument("--no-readme", action="store_true")
     args = parser.parse_args()
@@ -143,7 +144,10 @@ def main():
 
     overrides = parse_assignments(args.set)
     problem, params = _problem(args.scene, overrides)
-    chosen = VARIANTS if not args.variants else [v for v in VARIANTS if v[0] in args.variants.split(",")]
+    unknown = set(args.variant or ()) - {v[0] for v in VARIANTS}
+    if unknown:
+        parser.error(f"unknown variant(s) {sorted(unknown)}; choose from {[v[0] for v in VARIANTS]}")
+    chosen = [v for v in VARIANTS if not args.variant or v[0] in args.variant]
     rows = []
     started = time.time()
     for variant in chosen:

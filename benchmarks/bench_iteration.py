@@ -94,7 +94,7 @@ class Iteration:
         self.w0 = np.broadcast_to(1.0 * self.geometry.length[:, None] / E_N, (m, GAUSS)).copy()
         self.kappa = np.zeros((m, GAUSS))
         self.kappa[self.changed, 0] = 2 * self.w0[self.changed, 0]
-        self.solver = CholmodSolver(reuse_factor=False)
+        self.solver = CholmodSolver()
         self.u = None
         self.full = None
         self.kff = None
