@@ -162,7 +162,7 @@ def main():
               + f"; latticefrac {m['commit']}; started {time.strftime('%Y-%m-%d %H:%M', time.localtime(started))}; "
               f"whole run {time.time() - started:.0f} s.")
     command = "`.venv/bin/python benchmarks/bench_fracture.py" + (f" --scene {args.scene}" if args.scene != "double-edge-notched" else "") \
-        + "".join(f" --set {s}" for s in args.set) + "`"
+        + "".join(f" --set {s}" for s in args.set) + "".join(f' --variant "{v}"' for v in args.variant or ()) + "`"
     text = "\n".join([header, "", f"Regenerate: {command}", "", table(rows, args.scene, params, problem)])
     print()
     print(text)

@@ -61,9 +61,11 @@ class SecantOptions:
     reduces the residual about as fast per unit of work as refactorising would, with
     ``refactor_cost`` the cost of a factorisation in iterations (see ``_Stepper._needs_factor``).
     The converged states satisfy the same test; the path between them differs, so results
-    differ within the tolerance. Measured side by side (idle machine): direct tension 1659
-    particles 32.5 -> 10.3 s, double-edge-notched 1670 particles 18.8 -> 4.8 s. Only direct
-    solvers keep a factor; AMG sets up a hierarchy per iteration (unless reuse_hierarchy).
+    differ within the tolerance. Measured side by side (benchmarks/bench_fracture.py, idle
+    machine, against refactorising every iteration): direct tension, 1659 particles, 21.9 ->
+    7.1 s (2326 factorisations -> 499); the first 60 steps of the 1670-particle notched panel
+    8.4 -> 2.6 s. Only direct solvers keep a factor; AMG sets up a hierarchy per iteration
+    (unless reuse_hierarchy).
     stagnation_window: a (sub)step whose residual has not halved within this many iterations
     gives up at once and is halved, instead of running to max_iterations (0 disables; never
     applied to the monotone rescue). Measured: the slowest of 50 random panels 245 -> 56 s,

@@ -80,8 +80,9 @@ class SolverStats:
 # between calls competed with the Numba kernels and doubled a small fracture run's time here
 SINGLE_THREAD_BLAS_BELOW = 200_000
 # below this many unknowns the simplicial factorisation was faster than the supernodal one on
-# 2-D lattices here (refactorisation 7.9 against 14 ms at 4.8k unknowns, 72 against 88-100 ms at
-# 19k; at 75k supernodal took 0.48-0.51 s against 0.94-1.04 s)
+# 2-D lattices here, one BLAS thread (refactorisation 7.9 against 14 ms at 4.8k unknowns, 41-44
+# against 57-60 ms at 13k; a tie at 23k-30k, 101-171 against 122-170 ms; supernodal ahead from
+# 38k, 194-210 against 259-300 ms, and 2x at 75k)
 SIMPLICIAL_BELOW = 30_000
 
 
