@@ -134,6 +134,14 @@ class CholmodSolver:
                     self.stats.analyse_seconds += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 self._factor.cholesky_inplace(csc)
+                if self.stats.extra["mode"] == "simplicial":
+                    # simplicial CHOLMOD factorises LDL^T and raises only on an exactly zero
+                    # pivot: an indefinite matrix would pass silently (checked here: D = 2, 2, -4)
+                    pivots = self._factor.D()
+                    if not (pivots > 0).all():
+                        bad = int(np.flatnonzero(~(pivots > 0))[0])
+                        raise self._cholmod.CholmodNotPositiveDefiniteError(
+                            f"pivot {bad} of the LDL^T factor is {pivots[bad]:.3g}")
             except (self._cholmod.CholmodNotPositiveDefiniteError, self._cholmod.CholmodWarning) as exc:
                 raise SolverError(f"the stiffness matrix is not positive definite ({exc}); "
                                   "a mechanism or a floating part remains") from None

@@ -136,3 +136,19 @@ def test_identification_refuses_an_arrangement_with_a_zero_energy_mode():
         identify_elastic_constants(lat, ElasticMaterial(1.0, 1.0), gauss_points=1, direction="x")
     c = identify_elastic_constants(lat, ElasticMaterial(1.0, 1.0), gauss_points=2, direction="x")
     assert c.youngs_modulus > 0.5
+
+
+@pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse not installed")
+@pytest.mark.parametrize("mode", ["simplicial", "supernodal"])
+def test_cholmod_refuses_an_indefinite_matrix_in_both_modes(mode):
+    # simplicial CHOLMOD factorises LDL^T and by itself raises only on an exactly zero pivot
+    from latticefrac.errors import SolverError
+    from latticefrac.solvers import CholmodSolver
+
+    indefinite = sp.csr_matrix(np.array([[2.0, 1.0, 0.0], [1.0, -3.0, 1.0], [0.0, 1.0, 2.0]]))
+    with pytest.raises(SolverError, match="not positive definite"):
+        CholmodSolver(mode=mode).update(indefinite)
+    spd = sp.csr_matrix(np.array([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 2.0]]))
+    solver = CholmodSolver(mode=mode)
+    solver.update(spd)
+    np.testing.assert_allclose(spd @ solver.solve(np.ones(3)), np.ones(3), rtol=1e-12)
