@@ -61,7 +61,8 @@ class SecantOptions:
     reduces the residual about as fast per unit of work as refactorising would, with
     ``refactor_cost`` the cost of a factorisation in iterations (see ``_Stepper._needs_factor``).
     The converged states satisfy the same test; the path between them differs, so results
-    differ within the tolerance. Measured side by side (benchmarks/bench_fracture.py, idle
+    differ within the tolerance (at the step where a homogeneous specimen localises, by a few
+    per cent of the peak either way: benchmarks/path_sensitivity.py). Measured side by side (benchmarks/bench_fracture.py, idle
     machine, against refactorising every iteration): direct tension, 1659 particles, 21.9 ->
     7.1 s (2326 factorisations -> 499); the first 60 steps of the 1670-particle notched panel
     8.4 -> 2.6 s. Only direct solvers keep a factor; AMG sets up a hierarchy per iteration
