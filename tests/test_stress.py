@@ -156,3 +156,17 @@ def test_same_run_twice_gives_identical_arrays():
     for a, b in zip(arrays1, arrays2):
         for name in FIELDS:
             assert a[name].tobytes() == b[name].tobytes(), name
+
+
+def test_stalled_attempts_are_halved_and_still_converge():
+    # a window of 3 iterations makes every slow attempt "stall": the step is halved at once
+    # (substeps > 1) and the run must still converge to the same peak
+    default = list(fracture.run(tiny_panel(seed=1)))
+    problem = tiny_panel(seed=1)
+    eager = dataclasses.replace(problem, options=dataclasses.replace(problem.options, stagnation_window=3))
+    steps = list(fracture.run(eager))
+    assert_finite(steps)
+    assert all(s.converged for s in steps), [s.message for s in steps if not s.converged]
+    assert max(s.substeps for s in steps) > 1 and max(s.substeps for s in default) == 1
+    peak = max(s.load for s in default)
+    assert max(s.load for s in steps) == pytest.approx(peak, rel=1e-2)
