@@ -14,9 +14,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_core import machine  # noqa: E402
 
 from latticefrac import fracture
 from latticefrac.scenes import fracture as scenes
@@ -41,6 +46,10 @@ def main():
     ref, ref_wall, ref_energy = run(problem, a.reference, False)
     other, other_wall, _ = run(problem, a.reference, True)
     peak = ref.max()
+    m = machine()
+    print(f"Machine: {m['nproc']} x {m['cpu']}; Python {m['python']}, "
+          + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + f"; latticefrac {m['commit']}; {m['date']}.")
+    print()
     print(f"Reference: residual {a.reference:g}, refactorise every iteration, {ref_wall:.1f} s, peak {peak:.4g} N, "
           f"dissipated {ref_energy:.4g} N mm; keeping the factor at the same tolerance: {other_wall:.1f} s, "
           f"max difference {np.abs(other - ref).max() / peak:.2g} of the peak.")
