@@ -32,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from readme_section import write_marked_section  # noqa: E402 (benchmarks/ is on sys.path)
+from bench_core import machine  # noqa: E402 (benchmarks/ is on sys.path)
+from readme_section import write_marked_section  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -342,12 +343,6 @@ def plot_fracture(fr, path):
 
 
 # ------------------------------------------------------------------------------ report
-def machine():
-    from bench_core import machine as core_machine
-
-    return core_machine()
-
-
 def fmt_s(x):
     if x is None:
         return "-"

@@ -293,17 +293,35 @@ def log(msg):
 
 # ---------------------------------------------------------------- machine, driver, report
 
+def cpu_name() -> str:
+    return next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
+
+
+def package_versions(packages, missing="?") -> dict:
+    versions = {}
+    for package in packages:
+        try:
+            versions[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            versions[package] = missing
+    return versions
+
+
+def git_commit() -> str:
+    """``git describe --always --dirty`` of the checkout, or '?'."""
+    try:
+        return subprocess.run(["git", "-C", str(HERE), "describe", "--always", "--dirty"],
+                              capture_output=True, text=True).stdout.strip() or "?"
+    except OSError:
+        return "?"
+
+
 def machine():
     import numba
 
-    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
-    versions = {p: importlib.metadata.version(p) for p in
-                ("numpy", "scipy", "numba", "llvmlite", "pyamg", "scikit-sparse", "threadpoolctl")}
-    try:
-        commit = subprocess.run(["git", "-C", str(HERE), "describe", "--always", "--dirty"],
-                                capture_output=True, text=True).stdout.strip()
-    except OSError:
-        commit = "?"
+    cpu = cpu_name()
+    versions = package_versions(("numpy", "scipy", "numba", "llvmlite", "pyamg", "scikit-sparse", "threadpoolctl"))
+    commit = git_commit()
     from latticefrac import solvers
 
     return {"nproc": os.cpu_count(), "cpu": cpu, "memory_gb": os.sysconf("SC_PHYS_PAGES") *
@@ -345,10 +363,11 @@ def wait_idle(limit, threshold=0.2, window=5.0):
         log(f"waiting for an idle machine: others use {others:.1f} cores")
 
 
-def child(args, extra_env=None):
-    """Run this script on one job in a fresh process: its JSON result (or the failure), the
-    wall time and the CPU that other processes used meanwhile (cores, averaged)."""
-    cmd = [sys.executable, __file__, *args]
+def child(args, extra_env=None, script=__file__):
+    """Run ``script`` (this one by default) on one job in a fresh process: its JSON result (the
+    last line it prints) or the failure, the wall time (unless the result has its own) and the
+    CPU that other processes used meanwhile (cores, averaged)."""
+    cmd = [sys.executable, script, *args]
     env = os.environ | (extra_env or {})
     t0, b0, c0 = time.perf_counter(), busy_cpu_seconds(), children_cpu_seconds()
     proc = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, env=env)
@@ -356,7 +375,7 @@ def child(args, extra_env=None):
     others = (busy_cpu_seconds() - b0 - (children_cpu_seconds() - c0)) / wall
     if proc.returncode != 0:
         return {"error": f"exit code {proc.returncode}", "wall_seconds": wall, "other_cpu_cores": others}
-    return json.loads(proc.stdout.strip().splitlines()[-1]) | {"other_cpu_cores": others}
+    return {"wall_seconds": wall} | json.loads(proc.stdout.strip().splitlines()[-1]) | {"other_cpu_cores": others}
 
 
 def secs(x):

@@ -31,7 +31,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -42,8 +41,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
-from bench_core import (blas_threads, busy_cpu_seconds, children_cpu_seconds, machine,  # noqa: E402
-                        make_lattice, numba_threads, prescribed_dofs)
+from bench_core import child as core_child  # noqa: E402
+from bench_core import blas_threads, machine, make_lattice, numba_threads, prescribed_dofs  # noqa: E402
 from readme_section import write_marked_section  # noqa: E402
 
 E_N, E_S, GAUSS = 25e3, 20e3, 2
@@ -202,15 +201,7 @@ def child_cold(particles, threads, soften):
 
 
 def child(args, extra_env=None):
-    cmd = [sys.executable, __file__, *args]
-    env = os.environ | (extra_env or {})
-    t0, b0, c0 = time.perf_counter(), busy_cpu_seconds(), children_cpu_seconds()
-    proc = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, env=env)
-    wall = time.perf_counter() - t0
-    others = (busy_cpu_seconds() - b0 - (children_cpu_seconds() - c0)) / wall
-    if proc.returncode != 0:
-        return {"error": f"exit code {proc.returncode}", "wall_seconds": wall, "other_cpu_cores": others}
-    return json.loads(proc.stdout.strip().splitlines()[-1]) | {"wall_seconds": wall, "other_cpu_cores": others}
+    return core_child(args, extra_env, script=__file__)
 
 
 # ------------------------------------------------------------------------------ report

@@ -53,7 +53,6 @@ import argparse
 import contextlib
 import ctypes
 import gc
-import importlib.metadata
 import json
 import os
 import platform
@@ -166,18 +165,11 @@ def stdout_to(path):
 
 
 def machine():
-    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
-    versions = {}
-    for pkg in ("oofem", "numpy", "scipy", "numba", "scikit-sparse"):
-        try:
-            versions[pkg] = importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            versions[pkg] = "?"
-    try:
-        commit = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--dirty"],
-                                capture_output=True, text=True).stdout.strip() or "?"
-    except OSError:
-        commit = "?"
+    from bench_core import cpu_name, git_commit, package_versions
+
+    cpu = cpu_name()
+    versions = package_versions(("oofem", "numpy", "scipy", "numba", "scikit-sparse"))
+    commit = git_commit()
     import numba
 
     from latticefrac import solvers

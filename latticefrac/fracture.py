@@ -302,7 +302,6 @@ class _Stepper:
         self.previous = None
         self.changed_since_factor = 0  # elements refilled since the last factorisation
         self.factor_rate = None  # residual reduction of the last iteration that refactorised
-        self.factored = False
         self.stale_iterations = 0  # iterations since the last factorisation
 
     def secant_ratio(self, kappa):
@@ -343,7 +342,7 @@ class _Stepper:
         measured again). Decisions use residual reductions only, never timings, so that runs
         are repeatable."""
         opts = self.problem.options
-        if not (opts.reuse_factor and self.linear.direct and self.factored):
+        if not (opts.reuse_factor and self.linear.direct and self.linear.stats.factorisations):
             return True
         if not self.changed_since_factor or last_rate is None:
             return False
@@ -380,6 +379,7 @@ class _Stepper:
         u[self.prescribed] = lam * self.pattern_values[self.prescribed]
         internal = self.full @ u
         before = np.linalg.norm(internal[free])
+        scale = np.linalg.norm(internal[self.prescribed])
         rate = None
         history = [before]
         self.factor_rate = None  # the reduction a fresh factor gives changes from step to step
@@ -388,11 +388,10 @@ class _Stepper:
             if refactor:
                 self.linear.update(self.kff)
                 self.changed_since_factor = 0
-                self.factored = True
                 self.stale_iterations = 0
             else:
                 self.stale_iterations += 1
-            u[free] += self.linear.solve(-internal[free], np.linalg.norm(internal[self.prescribed]))
+            u[free] += self.linear.solve(-internal[free], scale)
             if not np.isfinite(u).all():
                 raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
             jump, _ = elements.facet_jumps_and_stresses(self.geometry, self.problem.lattice, u,

@@ -101,6 +101,7 @@ class CholmodSolver:
 
         self._cholmod = cholmod
         self._factor = None
+        self._mode = None  # of the analysed factor
         self._threadpools = ThreadpoolController()  # one library scan; limits are cheap after it
         if mode not in (None, "simplicial", "supernodal"):
             raise InputError(f"cholmod mode must be 'simplicial', 'supernodal' or None (by size), got {mode!r}")
@@ -127,14 +128,14 @@ class CholmodSolver:
             try:
                 if self._factor is None or not self.reuse_analysis:
                     t0 = time.perf_counter()
-                    mode = self.mode or ("simplicial" if matrix.shape[0] < SIMPLICIAL_BELOW else "supernodal")
-                    self._factor = self._cholmod.analyze(csc, mode=mode)
-                    self.stats.extra["mode"] = mode
+                    self._mode = self.mode or ("simplicial" if matrix.shape[0] < SIMPLICIAL_BELOW else "supernodal")
+                    self._factor = self._cholmod.analyze(csc, mode=self._mode)
+                    self.stats.extra["mode"] = self._mode
                     self.stats.analyses += 1
                     self.stats.analyse_seconds += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 self._factor.cholesky_inplace(csc)
-                if self.stats.extra["mode"] == "simplicial":
+                if self._mode == "simplicial":
                     # simplicial CHOLMOD factorises LDL^T and raises only on an exactly zero
                     # pivot: an indefinite matrix would pass silently (checked here: D = 2, 2, -4)
                     pivots = self._factor.D()

@@ -21,7 +21,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import subprocess
 import sys
 import time
 import traceback
@@ -34,11 +33,14 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
 RESULTS = HERE / "results"
 
-if str(REPO) not in sys.path:  # run from anywhere without installing
-    sys.path.insert(0, str(REPO))
+for path in (REPO, HERE.parent):  # run from anywhere without installing; benchmarks/ for its helpers
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
 
+from bench_core import cpu_name, git_commit, package_versions  # noqa: E402
 from latticefrac import fracture  # noqa: E402
 from latticefrac.errors import LatticeFracError  # noqa: E402
+from readme_section import write_marked_section  # noqa: E402
 
 STEP_ARRAYS = ("displacement", "jump", "stress", "damage", "kappa")
 STEP_SCALARS = ("imposed_displacement", "load", "floor_force", "external_work", "stored_energy",
@@ -175,22 +177,11 @@ def stats(values) -> dict:
 
 
 def machine() -> dict:
-    import importlib.metadata
-
     import numba
 
-    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
-    versions = {}
-    for p in ("numpy", "scipy", "numba", "pyamg", "scikit-sparse"):
-        try:
-            versions[p] = importlib.metadata.version(p)
-        except importlib.metadata.PackageNotFoundError:
-            versions[p] = "-"
-    try:
-        commit = subprocess.run(["git", "-C", str(REPO), "describe", "--always", "--dirty"],
-                                capture_output=True, text=True).stdout.strip()
-    except OSError:
-        commit = "?"
+    cpu = cpu_name()
+    versions = package_versions(("numpy", "scipy", "numba", "pyamg", "scikit-sparse"), missing="-")
+    commit = git_commit()
     return {"date": time.strftime("%Y-%m-%d %H:%M"), "nproc": os.cpu_count(), "cpu": cpu,
             "python": platform.python_version(), "versions": versions, "commit": commit,
             "numba_threads": numba.get_num_threads(), "load_average": [round(x, 2) for x in os.getloadavg()]}
@@ -259,13 +250,6 @@ def write_json(name: str, data: dict) -> Path:
 def write_readme_section(name: str, title: str, section: str) -> Path:
     """Replace the block between this script's markers in README.md (append it if missing)."""
     path = HERE / "README.md"
-    start, end = f"<!-- stress:{name}:start -->", f"<!-- stress:{name}:end -->"
-    text = path.read_text() if path.exists() else "# Numerical stress tests\n"
-    block = f"{start}\n{section.strip()}\n{end}"
-    if start in text and end in text:
-        head, rest = text.split(start, 1)
-        text = head + block + rest.split(end, 1)[1]
-    else:
-        text = text.rstrip() + f"\n\n## {title}\n\n{block}\n"
-    path.write_text(text)
+    write_marked_section(path, f"<!-- stress:{name}:start -->", f"<!-- stress:{name}:end -->", section.strip(),
+                         f"## {title}\n\n")
     return path
