@@ -267,7 +267,10 @@ def tension_exact(p, ny, weak, problem):
     from latticefrac.scenes.fracture import tension_analytic
 
     u = np.linspace(0, p.final_displacement, 20001)[1:]
-    load = tension_analytic(p, ny, u)
+    imposed, along = tension_analytic(p, ny, np.linspace(0.0, p.final_displacement, 200001))
+    if np.any(np.diff(imposed) < 0):
+        raise ValueError("the bar snaps back: its load is not a function of the imposed displacement")
+    load = np.interp(u, imposed, along)
     law = problem.law
     f = p.tensile_strength * p.weak_factor
     length = p.height / ny

@@ -136,11 +136,17 @@ class LatticeModel(Choice):
 
 class ControlMode(Choice):
     """How a fracture run advances: "displacement" (the imposed displacement, secant iterations;
-    the default) or "events" (event-by-event, sequentially linear analysis: each event scales the
-    linear solution to the most critical Gauss point and lowers it one tooth of a saw-tooth law;
-    no iterations, snap-back followed by construction)."""
+    the default); "cmod" (indirect displacement control: a gauge's reading grows by equal
+    increments, the load factor is an unknown of each step); "dissipation" (dissipation-based arc
+    length: each step prescribes the energy the softening law dissipates, after an elastic
+    phase under displacement control); "events" (event-by-event, sequentially linear analysis:
+    each event scales the linear solution to the most critical Gauss point and lowers it one
+    tooth of a saw-tooth law; no iterations). All but "displacement" follow snap-back.
+    """
 
     DISPLACEMENT = "displacement"
+    CMOD = "cmod"
+    DISSIPATION = "dissipation"
     EVENTS = "events"
 
     @classmethod

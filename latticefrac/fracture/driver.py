@@ -17,6 +17,7 @@ import numpy as np
 
 from latticefrac.constraints import underconstrained_groups
 from latticefrac.errors import InputError, LatticeFracError
+from latticefrac.fracture import control
 from latticefrac.fracture.problem import (
     ElementSizeWarning,
     FractureProblem,
@@ -45,20 +46,7 @@ def run(
     gauges = attach(problem.gauges, problem.lattice.nodes)
     peak = 0.0
     for step, target in enumerate(np.asarray(problem.targets, dtype=float)):
-        t0 = time.perf_counter()
-        factor_before = state.linear.stats.factorisations
-        outcome = advance(state, step, float(target))
-        result = _step_result(
-            state,
-            step,
-            outcome.iterations,
-            state.linear.stats.factorisations - factor_before,
-            outcome.substeps,
-            outcome.converged,
-            outcome.message,
-            time.perf_counter() - t0,
-            gauges,
-        )
+        outcome, result = take_step(state, step, float(target), gauges)
         peak = max(peak, result.load)
         yield result
         if not outcome.converged:
@@ -70,12 +58,14 @@ def run(
 @dataclass(frozen=True)
 class StepOutcome:
     """How one load step went: converged, secant iterations and committed substeps over all its
-    attempts, and why it failed (or a note on a converged step)."""
+    attempts, and why it failed (or a note on a converged step); ``finished``: the controlled
+    quantity cannot go on (``control.ControlExhaustedError``), the run ends after this step."""
 
     converged: bool
     iterations: int
     substeps: int
     message: str
+    finished: bool = False
 
 
 def _next_target(current: float, increment: float, target: float) -> float:
@@ -84,20 +74,24 @@ def _next_target(current: float, increment: float, target: float) -> float:
     return target if overshoot or abs(target - nxt) < 1e-12 * abs(increment) else nxt
 
 
-def advance(state: SecantState, step: int, target: float) -> StepOutcome:
-    """Move ``state`` to the imposed displacement ``target`` (mm) by substeps: an attempt that
-    does not converge is halved (up to ``max_cuts`` times, plus the onset cuts of
-    ``max_new_cracks``), the finest cut is rescued by monotone iterations; a success lets the
-    next substep grow again."""
+def advance(
+    state: SecantState, step: int, target: float, controlled: control.Controlled = control.IMPOSED_DISPLACEMENT
+) -> StepOutcome:
+    """Move ``state`` to ``target``, the value of what the run controls (``controlled``: the
+    imposed displacement, mm, by default; a gauge reading or the dissipated energy), by
+    substeps: an attempt that does not converge is halved (up to ``max_cuts`` times, plus the
+    onset cuts of ``max_new_cracks``), the finest cut is rescued by monotone iterations; a
+    success lets the next substep grow again."""
     opts = state.problem.options
-    start = state.lam
+    start = state.control_value
     level, substeps, iterations, onset_cuts, rescued = 0, 0, 0, 0, 0
-    while state.lam != target:
+    while state.control_value != target:
         increment = (target - start) / 2**level
-        nxt = _next_target(state.lam, increment, target)
+        nxt = _next_target(state.control_value, increment, target)
+        constraint = controlled.constraint(nxt)
         try:
             limit = opts.max_new_cracks if onset_cuts < opts.max_onset_cuts else 0
-            ok, u, kappa, jump, its = state.iterate(nxt, opts.monotone, limit)
+            ok, u, kappa, jump, its, lam = state.iterate(constraint, opts.monotone, limit)
             iterations += its
             if ok is None:
                 # too many Gauss points reach onset at once: resolve which crack first
@@ -107,26 +101,29 @@ def advance(state: SecantState, step: int, target: float) -> StepOutcome:
             if not ok and not opts.monotone and level == opts.max_cuts:
                 # the last resort: damage growing monotonically within the step converges
                 # where the plain iteration oscillates (it may crack a little too much)
-                ok, u, kappa, jump, its = state.iterate(nxt, True)
+                ok, u, kappa, jump, its, lam = state.iterate(constraint, True)
                 iterations += its
                 rescued += bool(ok)
+        except control.ControlExhaustedError as exc:
+            return StepOutcome(True, iterations, substeps, str(exc), finished=True)
         except LatticeFracError as exc:
             return StepOutcome(False, iterations, substeps, f"{type(exc).__name__}: {exc}")
         if ok:
-            state.commit(nxt, u, kappa, jump)
+            state.commit(lam, u, kappa, jump, nxt)
             substeps += 1
             level = max(level - 1, 0)
         elif level < opts.max_cuts + onset_cuts:
             level += 1
         else:
             stalled = f" (or stalled for {opts.stagnation_window})" if opts.stagnation_window else ""
+            unit = controlled.unit
             return StepOutcome(
                 False,
                 iterations,
                 substeps,
-                f"step {step} (imposed displacement {target:.6g} mm) did not converge in {opts.max_iterations} "
+                f"step {step} ({controlled.name} {target:.6g} {unit}) did not converge in {opts.max_iterations} "
                 f"secant iterations{stalled} even after {opts.max_cuts} halvings "
-                f"(last increment {increment:.3g} mm, reached {state.lam:.6g} mm)",
+                f"(last increment {increment:.3g} {unit}, reached {state.control_value:.6g} {unit})",
             )
     note = ""
     if rescued:
@@ -135,6 +132,31 @@ def advance(state: SecantState, step: int, target: float) -> StepOutcome:
             "exceed the equilibrium's, which the energy balance error shows"
         )
     return StepOutcome(True, iterations, substeps, note)
+
+
+def take_step(
+    state: SecantState,
+    step: int,
+    target: float,
+    gauges: AttachedGauges,
+    controlled: control.Controlled = control.IMPOSED_DISPLACEMENT,
+) -> tuple[StepOutcome, StepResult]:
+    """``advance`` to ``target`` and the StepResult of where it got, with its time and counts."""
+    t0 = time.perf_counter()
+    factor_before = state.linear.stats.factorisations
+    outcome = advance(state, step, target, controlled)
+    result = _step_result(
+        state,
+        step,
+        outcome.iterations,
+        state.linear.stats.factorisations - factor_before,
+        outcome.substeps,
+        outcome.converged,
+        outcome.message,
+        time.perf_counter() - t0,
+        gauges,
+    )
+    return outcome, result
 
 
 def _step_result(
@@ -156,13 +178,9 @@ def _step_result(
     "homogeneous", ``SecantState``). Jumps and tractions are the facets' own (total tractions
     with "homogeneous")."""
     problem = state.problem
-    law = problem.law
     jump, stress, stored = state.response.facet_state(state.u, state.ratio)
     dissipated = (
-        float(np.sum(state.area * law.dissipated(state.kappa, state.w0, state.strength)))
-        + state.shear_dissipation
-        + state.compression_dissipation
-        + state.auxiliary_dissipation
+        state.law_dissipation + state.shear_dissipation + state.compression_dissipation + state.auxiliary_dissipation
     )
     on_floor = state.ratio <= state.floor * (1 + 1e-12)
     floor_force = float(np.abs(stress[:, :, 0] * state.area * on_floor).sum())
@@ -196,6 +214,7 @@ def _step_result(
         state.linear.stats.as_dict(),
         message,
         gauges.read(state.u) if gauges is not None else {},
+        float(state.control_value),
     )
 
 
@@ -231,7 +250,15 @@ def summarize(
         "substeps_per_step": [s.substeps for s in steps],
         "total_iterations": int(sum(s.iterations for s in steps)),
         "total_factorisations": int(sum(s.factorisations for s in steps)),
-        "curve": {"imposed_displacement": disp.tolist(), "load": loads.tolist(), **gauge_curves(steps)},
+        "curve": {
+            "imposed_displacement": disp.tolist(),
+            "displacement": disp.tolist(),
+            "load": loads.tolist(),
+            "load_factor": disp.tolist(),
+            "control": [float(s.control_value) for s in steps],
+            **gauge_curves(steps),
+        },
+        "control": control_description(getattr(steps, "control", "displacement")),
         "solver": solver,
         "particles": problem.lattice.n_nodes,
         "elements": problem.lattice.n_elements,
@@ -253,6 +280,15 @@ def summarize(
     extra_warnings: list[str] = list((extra or {}).get("warnings", ()))
     summary["warnings"] = run_warnings(problem, steps) + extra_warnings
     return summary
+
+
+def control_description(mode: str) -> dict[str, str]:
+    """The ``control`` block of the summary: the mode, what ``curve.control`` holds and its unit.
+    ``curve.displacement`` is the load-point displacement lambda (mm, the loaded dofs move by
+    lambda ``load_pattern``; the load is its work-conjugate) and ``curve.load_factor`` the same
+    lambda as the factor on ``load_pattern``, whatever the control."""
+    quantity, unit = control.CURVE_QUANTITY[mode]
+    return {"mode": mode, "quantity": quantity, "unit": unit}
 
 
 ENERGY_BALANCE_WARNING = 0.05
@@ -323,6 +359,7 @@ class RunRecord(Sequence[Any]):
 
     steps: list[Any]
     last: StepResult | None = None
+    control: str = "displacement"
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -350,19 +387,40 @@ def _check_keep(keep: str | int) -> int | None:
     return keep
 
 
+CONTROL_OPTIONS = {
+    "displacement": (),
+    "cmod": ("gauge", "final", "steps"),
+    "dissipation": ("increment", "max_steps", "max_displacement"),
+    "events": ("teeth", "max_events", "every", "stop_fraction", "max_displacement", "low_rank", "refactor_every"),
+}
+"""The options each control takes (``indirect.run_cmod``, ``indirect.run_dissipation``,
+``events.run_events``)."""
+
+
 def _runner(problem: FractureProblem, solver: str, control: str, options: dict[str, Any]) -> Iterator[StepResult]:
-    """The step generator of ``control``: "displacement" (``run``, the secant iteration under
-    the imposed displacements) or "events" (``events.run_events``, event-by-event analysis
-    through snap-back; ``options``: teeth, every, ...)."""
+    """The step generator of ``control`` (``vocabulary.ControlMode``): "displacement" (``run``,
+    the secant iteration under the imposed displacements), "cmod" and "dissipation"
+    (``indirect``) or "events" (``events.run_events``), with its ``options``
+    (``CONTROL_OPTIONS``)."""
     from latticefrac.vocabulary import ControlMode
 
     mode = ControlMode.parse(control)
+    unknown = sorted(set(options) - set(CONTROL_OPTIONS[mode.value]))
+    if unknown:
+        takes = ", ".join(CONTROL_OPTIONS[mode.value]) or "none"
+        raise InputError(f"control {mode.value!r} does not take the options {unknown} (it takes: {takes})")
     if mode is ControlMode.EVENTS:
         from latticefrac.fracture.events import run_events
 
         return run_events(problem, solver=solver, **options)
-    if options:
-        raise InputError(f"control 'displacement' takes no control options, got {sorted(options)}")
+    if mode is ControlMode.CMOD:
+        from latticefrac.fracture.indirect import run_cmod
+
+        return run_cmod(problem, solver, **options)
+    if mode is ControlMode.DISSIPATION:
+        from latticefrac.fracture.indirect import run_dissipation
+
+        return run_dissipation(problem, solver, **options)
     return run(problem, solver=solver)
 
 
@@ -385,18 +443,21 @@ def execute(
     tests). The observers that started are finished even when the run is interrupted (Ctrl-C)
     or fails, or a later observer fails to start, so what they recorded stays readable.
     Returns the record, solver statistics and seconds."""
+    from latticefrac.vocabulary import ControlMode
+
     budget = _check_keep(keep)
     t0 = time.perf_counter()
-    record = RunRecord([])
+    record = RunRecord([], control=ControlMode.parse(control).value)
     info = dict(info or {})
     started: list[Any] = []
     completed = False
     kept = 0
     try:
+        steps = _runner(problem, solver, control, control_options or {})  # bad options refused before any file
         for observer in observers:
             observer.start(problem, info)
             started.append(observer)
-        for result in _runner(problem, solver, control, control_options or {}):
+        for result in steps:
             if budget is not None and kept + _array_bytes(result) > budget:
                 record.steps = [StepScalars.of(s) for s in record.steps]  # over budget: scalars from now on
                 budget = None

@@ -310,6 +310,7 @@ def _result(
         state.dissipated(),
         seconds,
         {**state.linear.stats.as_dict(), **state.counts},
+        control_value=float(lam),
     )
 
 

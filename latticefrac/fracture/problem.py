@@ -1,7 +1,8 @@
 """What a fracture run is: its options, its problem, its step results, and element-size checks.
 
-Units: mm, N, MPa; energies in N mm. A run is displacement-controlled: the loaded dofs move
-together by the imposed displacement lambda times ``load_pattern``.
+Units: mm, N, MPa; energies in N mm. The loaded dofs move together by the imposed displacement
+(load factor) lambda times ``load_pattern``; the steps control lambda itself, a gauge reading or
+the dissipated energy (``fracture.control``).
 """
 
 from __future__ import annotations
@@ -159,7 +160,9 @@ class StepResult:
     detached_particles: particles held only by floor-stiffness springs; floor_force (N): the
     largest force that floor springs carry across the cracked facets; energies in N mm;
     message: why the step failed, or on a converged step a note (substeps rescued by
-    monotone iterations); gauges: the readings of ``FractureProblem.gauges`` (mm).
+    monotone iterations); gauges: the readings of ``FractureProblem.gauges`` (mm);
+    control_value: what the run's steps control (``fracture.control``): the imposed
+    displacement (mm), a gauge reading (mm) or the law's dissipated energy (N mm).
     """
 
     step: int
@@ -184,6 +187,7 @@ class StepResult:
     solver: dict = field(default_factory=dict)
     message: str = ""
     gauges: dict[str, float] = field(default_factory=dict)
+    control_value: float = float("nan")
 
     @property
     def energy_balance_error(self) -> float:
@@ -217,6 +221,7 @@ class StepScalars:
     solver: dict
     message: str
     gauges: dict[str, float]
+    control_value: float
 
     @staticmethod
     def of(result: StepResult) -> StepScalars:

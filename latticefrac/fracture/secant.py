@@ -26,6 +26,7 @@ from latticefrac.constraints import Supports
 from latticefrac.dofs import rigid_body_modes
 from latticefrac.elements import ElementGeometry
 from latticefrac.errors import InputError, SolverError
+from latticefrac.fracture.control import Constraint
 from latticefrac.fracture.problem import FractureProblem, check_element_size, local_strength, onset_openings
 from latticefrac.homogeneous import Preconditioner
 from latticefrac.problem import Problem
@@ -229,6 +230,8 @@ class SecantState:
         self.u = np.zeros(lat.n_dofs)
         self.lam = 0.0
         self.load = 0.0
+        self.control_value = 0.0  # the committed value of what the steps control (``fracture.control``)
+        self.law_dissipation = 0.0  # sum of area x law.dissipated(kappa) over the committed state, N mm
         self.external_work = 0.0
         self.shear_dissipation = 0.0
         self.compression_dissipation = 0.0
@@ -305,9 +308,10 @@ class SecantState:
         return np.log(last_rate) * (1.0 + opts.refactor_cost) > np.log(fresh)
 
     def iterate(
-        self, lam: float, monotone: bool, crack_limit: int = 0
-    ) -> tuple[bool | None, np.ndarray, np.ndarray, np.ndarray, int]:
-        """Secant iterations at imposed displacement lam (eq. 23).
+        self, constraint: Constraint, monotone: bool, crack_limit: int = 0
+    ) -> tuple[bool | None, np.ndarray, np.ndarray, np.ndarray, int, float]:
+        """Secant iterations under ``constraint`` (eq. 23): an imposed displacement, or a gauge
+        reading or a dissipated energy that sets the load factor lambda (``fracture.control``).
 
         The iteration is a fixed point kappa = G(kappa): moduli from the openings kappa, solve,
         new openings G. Each iteration corrects the displacements by P^-1 r, with r the
@@ -326,11 +330,16 @@ class SecantState:
         ``problem.shear_coupling``), and so are the onsets counted. Returns (converged, u, kappa,
         jump, iterations), jump (m, g, 2) the jumps the law sees (``response.law_jumps``); on convergence the assembled matrices hold the moduli that go with
         kappa.
+
+        At fixed moduli the state is linear in lambda: after each solve the constraint picks
+        lambda (``Constraint.load_factor``) and the trial state is scaled to it before the
+        openings are updated. Returns (converged, u, kappa, jump, iterations, lambda).
         """
         opts = self.problem.options
         free, response = self.free, self.response
-        x = self._predict(lam) if opts.predictor else self.kappa
+        x = self._predict(constraint.target) if opts.predictor else self.kappa
         self.changed_since_factor += self._assemble(self.secant_ratio(x))
+        lam = constraint.guess(self)
         u = self.u.copy()
         u[self.prescribed] = lam * self.load_factor_of_dof[self.prescribed]
         u = self.model.tie(u)  # platen slaves follow their masters
@@ -353,17 +362,23 @@ class SecantState:
             if not np.isfinite(u).all():
                 raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
             jump = response.law_jumps(u, self.assembled_ratio)
-            g = np.maximum(x if monotone else self.kappa, self.opening(jump))
+            base = x if monotone else self.kappa
+            scaled = constraint.load_factor(self, lam, jump, u, base)
+            if scaled != lam:  # linear at fixed moduli: scale the trial state to the constraint's lambda
+                u *= scaled / lam
+                jump *= scaled / lam
+                lam = scaled
+            g = np.maximum(base, self.opening(jump))
             if k == 1 and crack_limit > 0:
                 onsets = int(np.count_nonzero((g > self.w0) & (self.kappa <= self.w0)))
                 if onsets > crack_limit:
-                    return None, u, g, jump, k
+                    return None, u, g, jump, k, lam
             self.changed_since_factor += self._assemble(self.secant_ratio(g))
             internal = response.internal_forces(self.full, u, self.assembled_ratio)
             scale = np.linalg.norm(internal[self.prescribed])
             after = np.linalg.norm(internal[free])
             if after <= opts.residual_tolerance * scale or scale == 0.0:
-                return True, u, g, jump, k
+                return True, u, g, jump, k, lam
             rate = float(after / before) if before > 0 else 1.0
             if refactor:
                 self.factor_rate = rate
@@ -372,19 +387,39 @@ class SecantState:
             history.append(after)
             window = 0 if monotone else opts.stagnation_window
             if window and k > window and min(history[-window:]) > 0.5 * min(history[:-window]):
-                return False, u, g, jump, k  # no progress: a smaller increment does better
-        return False, u, g, jump, opts.max_iterations
+                return False, u, g, jump, k, lam  # no progress: a smaller increment does better
+        return False, u, g, jump, opts.max_iterations, lam
 
-    def _predict(self, lam: float) -> np.ndarray:
+    def unit_solution(self) -> np.ndarray:
+        """Displacements (3n,) for load factor 1 under the committed moduli (a fresh factor)."""
+        self._assemble(self.ratio)
+        self.linear.update(self.kff)
+        self.changed_since_factor = self.stale_iterations = 0
+        u = np.zeros(self.problem.lattice.n_dofs)
+        u[self.prescribed] = self.load_factor_of_dof[self.prescribed]
+        u = self.model.tie(u)
+        internal = self.response.internal_forces(self.full, u, self.assembled_ratio)
+        scale = float(np.linalg.norm(internal[self.prescribed]))
+        self.response.correct(self.linear, self.full, u, internal, self.assembled_ratio, scale)
+        return self.model.tie(u)
+
+    def onset_load_factor(self) -> float:
+        """The load factor (mm) at which the first Gauss point would start to crack under the
+        committed moduli (inf if none opens under the load)."""
+        opening = self.opening(self.response.law_jumps(self.unit_solution(), self.ratio))
+        reach = np.maximum(self.kappa, self.w0)[opening > 0] / opening[opening > 0]
+        return float(reach.min()) if len(reach) else float("inf")
+
+    def _predict(self, target: float) -> np.ndarray:
         """Openings kappa (normal or effective) of the cracks already open, extrapolated linearly
-        from the last two committed states to the imposed displacement lam: a better first
-        secant stiffness."""
+        from the last two committed states to the control value ``target`` (the imposed
+        displacement, a gauge reading or a dissipated energy): a better first secant stiffness."""
         if self.previous is None:
             return self.kappa
-        lam_prev, kappa_prev = self.previous
-        if self.lam == lam_prev:
+        value_prev, kappa_prev = self.previous
+        if self.control_value == value_prev:
             return self.kappa
-        growth = (self.kappa - kappa_prev) * ((lam - self.lam) / (self.lam - lam_prev))
+        growth = (self.kappa - kappa_prev) * ((target - self.control_value) / (self.control_value - value_prev))
         open_cracks = (kappa_prev > self.w0) & (growth > 0)
         return np.where(open_cracks, self.kappa + growth, self.kappa)
 
@@ -420,9 +455,12 @@ class SecantState:
         mat = self.problem.material
         return float(0.5 * (mat.normal_modulus if self.coupled else mat.shear_modulus) * np.sum(wf * release))
 
-    def commit(self, lam: float, u: np.ndarray, kappa: np.ndarray, jump: np.ndarray) -> np.ndarray:
-        """Accept the trial state (u, kappa, jump) at imposed displacement lam: secant ratios,
-        load, the work and path dissipation of the step. Returns the reactions (3n,), N."""
+    def commit(
+        self, lam: float, u: np.ndarray, kappa: np.ndarray, jump: np.ndarray, control_value: float | None = None
+    ) -> np.ndarray:
+        """Accept the trial state (u, kappa, jump) at load factor lam (the imposed displacement,
+        mm) and ``control_value`` (what the step controlled; None: lam): secant ratios, load, the
+        work and path dissipation of the step. Returns the reactions (3n,), N."""
         ratio = self.secant_ratio(kappa)
         reactions = self.response.internal_forces(self.full, u, ratio)
         load = float(reactions[self.loaded] @ self.problem.load_factors)
@@ -434,6 +472,8 @@ class SecantState:
             self.shear_dissipation += released
         self.auxiliary_dissipation += self.response.commit(u, ratio)
         self.jump = jump
-        self.previous = (self.lam, self.kappa)
+        self.previous = (self.control_value, self.kappa)
         self.u, self.kappa, self.ratio, self.lam, self.load = u, kappa, ratio, lam, load
+        self.control_value = lam if control_value is None else control_value
+        self.law_dissipation = float(np.sum(self.area * self.problem.law.dissipated(kappa, self.w0, self.strength)))
         return reactions

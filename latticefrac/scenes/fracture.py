@@ -88,46 +88,47 @@ def run_scene_problem(
 
 
 def tension_problem(p: TensionParams) -> tuple[fracture.FractureProblem, int, np.ndarray]:
-    """The bar of Figs. 14-15: square lattice, weakened layer at mid-height; returns (problem, rows, weak mask)."""
+    """The bar of Figs. 14-15: square lattice, weakened layer at mid-height; returns (problem,
+    rows, weak mask). Its gauge ``crack_opening`` reads the opening of the weak layer at mid-width
+    (the relative displacement of the particles either side, mm): ``control=cmod`` runs on it."""
     nx = max(1, int(round(p.width / p.spacing)))
     ny = max(2, int(round(p.height / p.spacing)))
     lat = generate.square_lattice(p.width, p.height, nx, ny, thickness=p.thickness, extend_boundary=True)
     el = lat.nodes[lat.elements]
     vertical = np.abs(el[:, 0, 0] - el[:, 1, 0]) < 1e-9 * p.width
     y_mid = 0.5 * (el[:, 0, 1] + el[:, 1, 1])
-    layer = (ny // 2 + 0.5) * p.height / ny
+    row = p.height / ny
+    layer = (ny // 2 + 0.5) * row
     weak = vertical & (np.abs(y_mid - layer) < 1e-6 * p.height)
     bottom, top = lat.node_set("bottom"), lat.node_set("top")
     fixed = prescribe(bottom, 1).merged(prescribe(bottom[:1], 0))
-    problem = _problem(p, lat, fixed, 3 * top + 1, strength_factor=np.where(weak, p.weak_factor, 1.0))
+    x_mid = (nx // 2) * p.width / nx
+    gauge = Gauge(np.array([x_mid, layer - 0.5 * row]), np.array([x_mid, layer + 0.5 * row]), np.array([0.0, 1.0]))
+    problem = _problem(
+        p,
+        lat,
+        fixed,
+        3 * top + 1,
+        strength_factor=np.where(weak, p.weak_factor, 1.0),
+        gauges={"crack_opening": gauge},
+    )
     return problem, ny, weak
 
 
-def tension_analytic(p: TensionParams, ny: int, imposed: np.ndarray) -> np.ndarray:
-    """Load of the bar with one cracking layer and an elastic remainder (N). Elastic up to the
-    onset of the weak layer; after it, sigma = law(w) and imposed = (ny - 1) sigma L / E_n + w,
-    solved for w by bisection (valid while there is no snap-back)."""
+def tension_analytic(p: TensionParams, ny: int, opening: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bar with one cracking layer and an elastic remainder at weak-layer openings
+    ``opening`` (mm): (imposed displacement, mm; load, N). The layer carries sigma = E_n w / L up
+    to its onset w0, then law(w); imposed = (ny - 1) sigma L / E_n + w. Parametrised by the
+    opening, the curve holds through snap-back (the imposed displacement falling as w grows
+    beyond the peak, when the bar is longer than about G_f E_n / f_n^2)."""
     law = p.softening()
     length = p.height / ny
     f = p.tensile_strength * p.weak_factor
     w0 = f * length / p.normal_modulus
     section = (p.width + p.width / max(1, int(round(p.width / p.spacing)))) * p.thickness  # extended facets
-    out = np.empty(len(imposed))
-    onset = f * p.height / p.normal_modulus
-    for k, d in enumerate(imposed):
-        if d <= onset:
-            out[k] = p.normal_modulus * d / p.height * section
-            continue
-        lo, hi = w0, max(d, w0) * 1.0000001
-        for _ in range(200):
-            mid = 0.5 * (lo + hi)
-            sigma = law.envelope(mid, w0, f)
-            if (ny - 1) * sigma * length / p.normal_modulus + mid > d:
-                hi = mid
-            else:
-                lo = mid
-        out[k] = float(law.envelope(lo, w0, f)) * section
-    return out
+    w = np.maximum(np.asarray(opening, float), 0.0)
+    sigma = np.where(w <= w0, p.normal_modulus * w / length, law.envelope(np.maximum(w, w0), w0, f))
+    return (ny - 1) * sigma * length / p.normal_modulus + w, sigma * section
 
 
 def run_tension(
@@ -138,7 +139,8 @@ def run_tension(
     steps, stats, wall = run_scene_problem(p, problem, "tension-fracture", progress, observers)
     loads = np.array([s.load for s in steps])
     imposed = np.array([s.imposed_displacement for s in steps])
-    analytic = tension_analytic(p, ny, imposed)
+    analytic_imposed, analytic = tension_analytic(p, ny, np.array([s.gauges["crack_opening"] for s in steps]))
+    peak_imposed = p.tensile_strength * p.weak_factor * p.height / p.normal_modulus
     law = problem.law
     f = p.tensile_strength * p.weak_factor
     w0 = f * (p.height / ny) / p.normal_modulus
@@ -147,7 +149,9 @@ def run_tension(
     snap_back_length = p.fracture_energy * p.normal_modulus / p.tensile_strength**2
     extra = {
         "analytic_load": analytic.tolist(),
+        "analytic_displacement": analytic_imposed.tolist(),
         "max_load_error_vs_analytic": float(np.abs(loads - analytic).max() / max(analytic.max(), 1e-300)),
+        "max_displacement_error_vs_analytic": float(np.abs(imposed - analytic_imposed).max() / peak_imposed),
         "crack_area": crack_area,
         "fracture_energy_times_area": p.fracture_energy * crack_area,
         "law_separation_work_times_area": float(law.separation_work(w0, f)) * crack_area,

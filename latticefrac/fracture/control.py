@@ -1,0 +1,207 @@
+"""What a secant step holds fixed: the imposed displacement, a gauge's reading (indirect
+displacement control, "cmod") or the energy the softening law dissipates ("dissipation", the
+dissipation-based arc length of Gutierrez 2004 and Verhoosel, Remmers and Gutierrez 2009 for a
+secant model).
+
+At fixed secant ratios the lattice is linear: the displacements for load factor lambda (the
+loaded dofs moved by lambda ``load_factors``, mm) are lambda times those for lambda = 1, and so
+are the facet jumps and the gauge readings. Each secant iteration therefore solves for some
+lambda, and a ``Constraint`` then picks the lambda that meets its target, by which the
+iteration scales its trial state before it updates the openings kappa; the iteration has
+converged when that scaled state is in equilibrium under the moduli of the openings it gives.
+Displacement control leaves lambda alone, so it is the plain secant iteration.
+
+Dissipation control. The controlled quantity is the energy the law dissipates,
+sum over Gauss points of area x ``law.dissipated(kappa)`` (N mm). A step asks for a given
+increment; with the trial jumps j of lambda = 1 the openings at s are max(kappa_c,
+opening(s j)), whose dissipation D(s) is non-decreasing in s (openings are positively
+homogeneous of degree 1 in the jumps), so the root D(s) = increment is unique where D grows
+and bracketed by bisection. A single softening spring then converges in one iteration at any
+point of its softening branch, through snap-back included: the load factor may fall from one
+step to the next. What the law does not count (the shear springs' release with coupling
+"paper", the auxiliary stresses of the homogeneous model) is not controlled but still reported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from latticefrac.errors import InputError, LatticeFracError
+from latticefrac.gauges import AttachedGauges
+
+if TYPE_CHECKING:
+    from latticefrac.fracture.secant import SecantState
+
+ROOT_TOLERANCE = 1e-12
+"""Relative width of the bracket at which the dissipation root is taken (bisection)."""
+MAX_DOUBLINGS = 200
+
+
+class ControlExhaustedError(LatticeFracError):
+    """The controlled quantity cannot reach its target any more: no Gauss point left to
+    dissipate the energy asked for (the specimen has come apart). The run ends there."""
+
+
+class Constraint(Protocol):
+    """What one secant (sub)step holds fixed: ``target``, a value of the controlled quantity."""
+
+    @property
+    def target(self) -> float:
+        """The value the step holds."""
+        ...
+
+    def guess(self, state: SecantState) -> float:
+        """The load factor lambda of the first solve (nonzero)."""
+        ...
+
+    def load_factor(self, state: SecantState, lam: float, jump: np.ndarray, u: np.ndarray, base: np.ndarray) -> float:
+        """The lambda meeting the target, given the trial state (u (3n,), law jumps (m, g, 2))
+        solved at load factor ``lam``; ``base`` (m, g): the openings kappa never falls below."""
+        ...
+
+
+@dataclass(frozen=True)
+class DisplacementConstraint:
+    """Imposed displacement: lambda = target (mm)."""
+
+    target: float
+
+    def guess(self, state: SecantState) -> float:
+        """The target itself."""
+        return self.target
+
+    def load_factor(self, state: SecantState, lam: float, jump: np.ndarray, u: np.ndarray, base: np.ndarray) -> float:
+        """The target itself."""
+        return self.target
+
+
+@dataclass(frozen=True)
+class GaugeConstraint:
+    """Indirect displacement control: gauge ``index`` of ``gauges`` reads ``target`` (mm)."""
+
+    gauges: AttachedGauges
+    index: int
+    target: float
+
+    def guess(self, state: SecantState) -> float:
+        """Extrapolated from the committed state's reading (linear in lambda), else the target."""
+        reading = state.control_value
+        if state.lam != 0 and reading != 0:
+            return state.lam * self.target / reading
+        return self.target
+
+    def load_factor(self, state: SecantState, lam: float, jump: np.ndarray, u: np.ndarray, base: np.ndarray) -> float:
+        """lam x target / reading(u): the reading is linear in lambda at fixed ratios."""
+        reading = read_gauge(self.gauges, self.index, u)
+        if reading == 0 or not np.isfinite(reading):
+            raise ControlExhaustedError(
+                f"gauge {self.gauges.names[self.index]!r} reads {reading!r} mm under load factor {lam:.6g}: it no "
+                "longer responds to the load and cannot control the run"
+            )
+        return lam * self.target / reading
+
+
+def read_gauge(gauges: AttachedGauges, index: int, u: np.ndarray) -> float:
+    """Reading (mm) of gauge ``index`` at displacements u (3n,)."""
+    return gauges.read(u)[gauges.names[index]]
+
+
+@dataclass(frozen=True)
+class DissipationConstraint:
+    """The law's dissipated energy reaches ``target`` (N mm) over the whole specimen."""
+
+    target: float
+
+    def guess(self, state: SecantState) -> float:
+        """The committed load factor (the root is found after the first solve)."""
+        return state.lam if state.lam != 0 else 1.0
+
+    def load_factor(self, state: SecantState, lam: float, jump: np.ndarray, u: np.ndarray, base: np.ndarray) -> float:
+        """The s > 0 with the dissipation of max(base, opening(s jump / lam)) = target (bisection)."""
+        law = state.problem.law
+        unit = state.opening(jump).ravel() / lam  # openings at lambda = 1, (m g,)
+        floor = np.maximum(base.ravel(), state.w0.ravel())
+        area, w0, strength = state.area.ravel(), state.w0.ravel(), state.strength.ravel()
+        at_base = area * law.dissipated(base.ravel(), w0, strength)
+        live = np.flatnonzero(unit > 0)
+        if len(live) == 0:
+            raise ControlExhaustedError("no Gauss point opens under the load: nothing left to dissipate")
+        reach = floor[live] / unit[live]  # the load factor at which each live point opens beyond its floor
+
+        def excess(s: float, points: np.ndarray, fixed: float) -> float:
+            kappa = np.maximum(floor[points], s * unit[points])
+            return float(np.sum(area[points] * law.dissipated(kappa, w0[points], strength[points]))) + fixed
+
+        low = float(np.min(reach))
+        everything = float(np.sum(at_base)) - self.target
+        if everything >= 0:
+            return low  # the floor (monotone rescue) already dissipates what is asked
+        rest = everything - float(np.sum(at_base[live]))
+        high = 2.0 * low
+        for _ in range(MAX_DOUBLINGS):
+            if excess(high, live, rest) >= 0:
+                break
+            low, high = high, 2.0 * high
+        else:
+            raise ControlExhaustedError(
+                f"the cracks left cannot dissipate the {self.target - state.law_dissipation:.4g} N mm asked for "
+                f"(dissipated so far {state.law_dissipation:.6g} N mm): the specimen has come apart"
+            )
+        # only the points that open beyond their floor below ``high`` change within the bracket
+        moving = live[reach < high]
+        fixed = everything - float(np.sum(at_base[moving]))
+        while high - low > ROOT_TOLERANCE * high:
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if excess(mid, moving, fixed) < 0 else (low, mid)
+        return high
+
+
+def gauge_index(gauges: AttachedGauges, name: str | None) -> int:
+    """The index of the gauge that controls a "cmod" run: ``name``, or the problem's only gauge,
+    or the one named "cmod"; InputError naming the gauges there are otherwise."""
+    names = gauges.names
+    if not names:
+        raise InputError(
+            "control 'cmod' needs a gauge on the problem (FractureProblem.gauges, e.g. the three-point-bending "
+            "scene's 'cmod'); this problem has none: use control 'displacement', 'dissipation' or 'events'"
+        )
+    if name is None:
+        if len(names) == 1:
+            return 0
+        if "cmod" in names:
+            return names.index("cmod")
+        raise InputError(f"control 'cmod' needs control_gauge, one of {', '.join(names)}")
+    if name not in names:
+        raise InputError(f"control_gauge {name!r} is not a gauge of this problem; it has {', '.join(names)}")
+    return names.index(name)
+
+
+@dataclass(frozen=True)
+class Controlled:
+    """What the steps of a run control: its ``name`` and ``unit`` in messages and the curve,
+    and ``constraint``, the Constraint that holds it at a target."""
+
+    name: str
+    unit: str
+    constraint: Callable[[float], Constraint]
+
+
+CURVE_QUANTITY = {
+    "displacement": ("imposed displacement", "mm"),
+    "cmod": ("gauge reading", "mm"),
+    "dissipation": ("dissipated energy (the softening law's)", "N mm"),
+    "events": ("load factor at the event", "mm"),
+}
+"""What ``StepResult.control_value`` (``curve.control``) is under each control, and its unit."""
+
+IMPOSED_DISPLACEMENT = Controlled("imposed displacement", "mm", DisplacementConstraint)
+DISSIPATED_ENERGY = Controlled("dissipated energy", "N mm", DissipationConstraint)
+
+
+def gauge_reading(gauges: AttachedGauges, index: int) -> Controlled:
+    """Control by the reading of gauge ``index`` (mm)."""
+    return Controlled(f"gauge {gauges.names[index]!r}", "mm", lambda target: GaugeConstraint(gauges, index, target))
