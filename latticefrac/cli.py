@@ -95,16 +95,28 @@ def _observers(args: argparse.Namespace) -> list[Any]:
     return observers
 
 
-class _Progress:
-    """A progress bar on standard error for load steps; plain lines for other messages."""
+def _step_count(params: Any) -> int | None:
+    """The steps a scene's run will take, where known in advance: its ``steps`` under
+    displacement control; None for the controls whose steps follow the path (cmod adds the
+    onset step, dissipation and events end where the path does)."""
+    control = getattr(params, "control", None)
+    if control is not None and str(control) != "displacement":
+        return None
+    return getattr(params, "steps", None)
 
-    def __init__(self, enabled: bool, total: int | None):
+
+class _Progress:
+    """A progress bar on standard error for load steps (``bar``; ``total`` None: steps counted
+    without a known end); plain lines for other messages."""
+
+    def __init__(self, enabled: bool, total: int | None, bar: bool = True):
         self.enabled = enabled
         self.total = total
+        self.show_bar = bar
         self._bar: Any = None
 
     def __enter__(self):
-        if self.enabled and self.total:
+        if self.enabled and self.show_bar:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -207,7 +219,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     threads = _set_threads(args.threads)
     observers = _observers(args)
     t0 = time.perf_counter()
-    with _Progress(not args.quiet, getattr(params, "steps", None) if scene.records else None) as progress:
+    with _Progress(not args.quiet, _step_count(params), bar=scene.records) as progress:
         if size_line:
             progress(size_line)
         result = scene.run(params, progress=progress, observers=observers)

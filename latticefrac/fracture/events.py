@@ -45,6 +45,7 @@ from latticefrac.dofs import rigid_body_modes
 from latticefrac.errors import InputError, LatticeFracError, SolverError
 from latticefrac.fracture.problem import FractureProblem, StepResult, local_strength, onset_openings
 from latticefrac.fracture.sawtooth import check_teeth, sawtooth
+from latticefrac.gauges import attach
 from latticefrac.problem import Problem
 from latticefrac.solvers import CholmodSolver, cholmod_available, make_solver, update_low_rank
 from latticefrac.vocabulary import ShearCoupling, SolverKind
@@ -115,6 +116,7 @@ class EventState:
             Problem(lat, problem.material, problem.gauss_points, supports, loaded=self.loaded)
         )
         self.geometry = geo = self.model.geometry
+        self.gauges = attach(problem.gauges, lat.nodes)
         w0 = onset_openings(problem, geo)
         length = np.broadcast_to(geo.length[:, None], w0.shape)
         self.floor = problem.options.residual_ratio
@@ -310,6 +312,7 @@ def _result(
         state.dissipated(),
         seconds,
         {**state.linear.stats.as_dict(), **state.counts},
+        gauges=state.gauges.read(state.u),
         control_value=float(lam),
     )
 

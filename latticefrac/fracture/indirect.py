@@ -26,6 +26,8 @@ from latticefrac.gauges import AttachedGauges, attach
 TARGET_ITERATIONS = 20
 """Secant iterations per substep that the dissipation increment adapts to (it shrinks when steps
 need more, and grows back, up to its initial value, when they need fewer)."""
+FIRST_FRACTION = 1 / 16
+"""The first dissipation step takes this fraction of the increment; easy steps double it back."""
 STEPS_PER_TARGET = 10
 """A dissipation-controlled run takes at most this many steps per target of the problem, by default."""
 GAUGE_RESPONSE = 1e-9
@@ -98,7 +100,8 @@ def run_cmod(
 ) -> Iterator[StepResult]:
     """Indirect displacement control: gauge ``gauge`` of ``problem.gauges`` (None: the only one,
     or the one named "cmod") reads final k / steps (mm) at step k = 1 ... ``steps`` (None: as
-    many as ``problem.targets``); lambda, the imposed displacement, follows. The run ends after
+    many as ``problem.targets``), plus one step to where the first Gauss point would crack (if
+    that comes before the end); lambda, the imposed displacement, follows. The run ends after
     the last step, once the load has fallen below ``options.stop_fraction`` of the peak, or at a
     step that fails (a last StepResult with converged False). InputError: no gauge, an unknown
     one, ``final`` missing, or a gauge that does not move with the load or moves the other way."""
@@ -111,6 +114,7 @@ def run_cmod(
     state = _state(problem, solver, solver_options)
     name = gauges.names[index]
     per_unit = control.read_gauge(gauges, index, state.unit_solution())
+    onset = per_unit * state.onset_load_factor() * (1.0 - ONSET_MARGIN)
     if not abs(per_unit) > GAUGE_RESPONSE:
         raise InputError(
             f"gauge {name!r} does not move under the load (reading {per_unit:.3g} mm per mm of imposed "
@@ -121,7 +125,10 @@ def run_cmod(
             f"gauge {name!r} reads {per_unit:.3g} mm per mm of imposed displacement, but cmod_final is {final:g} mm: "
             "give a final reading of the sign the gauge moves with"
         )
-    return _path(state, gauges, control.gauge_reading(gauges, index), (final * k / count for k in range(1, count + 1)))
+    targets = final * np.arange(1, count + 1) / count
+    if 0 < onset / final < 1:  # a step to the first crack: the curve keeps the elastic peak
+        targets = np.insert(targets, np.searchsorted(targets / final, onset / final), onset)
+    return _path(state, gauges, control.gauge_reading(gauges, index), targets.tolist())
 
 
 def default_increment(problem: FractureProblem) -> float:
@@ -145,9 +152,9 @@ def run_dissipation(
     Elastic phase: the imposed displacements of ``problem.targets`` below the first crack's
     load factor, then one step to just short of it (``onset_load_factor``). Then every step
     prescribes the law's dissipated energy to grow by an increment (N mm; None:
-    ``default_increment``), which adapts: a step that needs more than ``TARGET_ITERATIONS``
-    secant iterations per substep, or is cut, makes the next one smaller, and easy steps let
-    it grow back to ``increment``. ``StepResult.control_value`` is the imposed displacement in
+    ``default_increment``), which adapts: it starts at ``FIRST_FRACTION`` of it; a step that
+    needs more than ``TARGET_ITERATIONS`` secant iterations per substep, or is cut, makes the
+    next one smaller, and easy steps let it grow (at most twofold a step) up to ``increment``. ``StepResult.control_value`` is the imposed displacement in
     the elastic phase and the law's dissipated energy after it.
 
     The run ends after ``max_steps`` steps (None: ``STEPS_PER_TARGET`` x the targets), once
@@ -188,7 +195,7 @@ def _dissipation_path(state: SecantState, first: float, step_budget: int, limit:
         return  # the run stays elastic
     state.previous = None  # the predictor extrapolates in the new control quantity
     state.control_value = state.law_dissipation
-    size = [first]
+    size = [first * FIRST_FRACTION]  # cracking starts gently: the curve turns sharply there
 
     def adapt(outcome: StepOutcome) -> None:
         per_substep = outcome.iterations / max(outcome.substeps, 1)

@@ -7,6 +7,7 @@ Every float is checked finite and every named option parsed by ``params.Params``
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -140,21 +141,55 @@ class FractureMaterialParams(Params):
     residual_tolerance: float = param(1e-3, "secant iteration: out-of-balance force / force at the prescribed dofs")
     reuse_factor: bool = param(True, "secant iterations go on with the last factorisation while it converges fast")
     control: ControlMode = param(
-        ControlMode.DISPLACEMENT, "displacement (secant iterations) or events (event-by-event)"
+        ControlMode.DISPLACEMENT,
+        "displacement (secant iterations), cmod (a gauge's reading), dissipation (arc length on the dissipated "
+        "energy) or events (event-by-event); all but displacement follow snap-back",
     )
     teeth: int = param(100, "control=events: saw-tooth teeth per Gauss point (more: closer to the law, more events)")
+    cmod_final: float = param(0.0, "control=cmod: the gauge's reading at the last step, mm (0: final_displacement)")
+    control_gauge: str = param("", "control=cmod: the gauge that controls (empty: the only gauge, or 'cmod')")
+    dissipation_increment: float = param(
+        0.0, "control=dissipation: law's dissipated energy per step, N mm (0: G_f x thickness x narrow side / steps)"
+    )
+    max_steps: int = param(0, "control=dissipation: the most steps (0: 10 x steps)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_positive(self, "tensile_strength", "fracture_energy", "thickness", "teeth")
+        check_range(self, "dissipation_increment", low=0.0)
+        check_range(self, "max_steps", low=0)
         _check_moduli(self)
         if not -1.0 < self.poissons_ratio <= 0.5:
             raise InputError(f"parameter 'poissons_ratio' must be in (-1, 0.5], got {self.poissons_ratio!r}")
         self.secant_options()
+        self.control_options()
 
     def control_options(self) -> dict[str, Any]:
-        """The options of ``control`` for ``fracture.execute`` (``teeth`` for events)."""
-        return {"teeth": self.teeth} if self.control is ControlMode.EVENTS else {}
+        """The options of ``control`` for ``fracture.execute`` (``fracture.driver.CONTROL_OPTIONS``);
+        InputError for a control parameter set away from its default under a control that does not
+        use it (it would be ignored silently)."""
+        mode = self.control
+        options: dict[str, Any] = {}
+        if mode is ControlMode.EVENTS:
+            options = {"teeth": self.teeth}
+        elif mode is ControlMode.CMOD:
+            final = self.cmod_final or getattr(self, "final_displacement", 0.0) or None
+            options = {"final": final, "gauge": self.control_gauge or None}
+        elif mode is ControlMode.DISSIPATION:
+            options = {"increment": self.dissipation_increment or None, "max_steps": self.max_steps or None}
+        used = {
+            ControlMode.EVENTS: ("teeth",),
+            ControlMode.CMOD: ("cmod_final", "control_gauge"),
+            ControlMode.DISSIPATION: ("dissipation_increment", "max_steps"),
+        }
+        defaults = {f.name: f.default for f in dataclasses.fields(FractureMaterialParams)}
+        for other, names in used.items():
+            for name in names:
+                if other is not mode and getattr(self, name) != defaults[name]:
+                    raise InputError(
+                        f"parameter {name!r} applies to control={other.value} only, but control is {mode.value!r}"
+                    )
+        return options
 
     def secant_options(self, **more: Any) -> SecantOptions:
         """The secant iteration's options (``fracture.SecantOptions``) from these parameters."""
