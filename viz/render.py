@@ -72,9 +72,10 @@ def render_curve(
     run: RecordedRun, path: str | os.PathLike, marker_step: int | None = None, dpi: float = 120, x: str = CURVE_X
 ) -> Rendered:
     """The load-displacement curve (Figs. 15, 17) as a PNG: the load (N) against the imposed
-    displacement (mm), or against the readings of the recorded gauge ``x`` (mm, e.g. ``cmod``),
-    from the origin, non-converged steps marked with red crosses; a circle at ``marker_step``
-    (a step index) if given."""
+    displacement (mm), or against ``x``: ``load_factor`` (lambda, mm), ``control`` (the
+    controlled quantity, ``RecordedRun.control_value``) or a recorded gauge (mm, e.g. ``cmod``),
+    from the origin through the steps in their order (a snap-back goes back), non-converged
+    steps marked with red crosses; a circle at ``marker_step`` (a step index) if given."""
     check_run(run)
     curve_x(run, x)
     plt = pyplot()
@@ -82,7 +83,7 @@ def render_curve(
     fig = plt.figure(figsize=(5.5, 4.0), dpi=dpi)
     ax = fig.add_axes([0.14, 0.13, 0.82, 0.77])
     draw_curve(ax, run, marker_step, x)
-    against = "displacement" if x == CURVE_X else x
+    against = {CURVE_X: "displacement", "load_factor": "load factor", "control": run.control_quantity}.get(x, x)
     ax.set_title(f"{run.scene or 'fracture run'}: load-{against}, {run.n_steps} steps", fontsize=9)
     try:
         fig.savefig(path, dpi=dpi)

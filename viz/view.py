@@ -192,7 +192,8 @@ def title(
     every: int | None,
     crack_threshold: float | None = None,
 ) -> str:
-    """Two lines: step index ``k`` with its imposed displacement and load (and NOT CONVERGED);
+    """Two lines: step index ``k`` with its imposed displacement, load and (under another control
+    than displacement) the controlled quantity (and NOT CONVERGED);
     the field, the exaggeration, the damage from which facets are drawn as cracks (None: no
     cracks drawn), and which step's fields were drawn if not k's own (``every``: the
     recording's usual gap between steps with raw fields)."""
@@ -200,6 +201,8 @@ def title(
         f"step {int(run.step[k])} (steps {int(run.step[0])}-{int(run.step[-1])}): imposed displacement "
         f"{run.imposed_displacement[k]:.4g} {unit(run, 'length')}, load {run.load[k]:.4g} {unit(run, 'load')}"
     )
+    if run.control != "displacement":
+        top += f", {run.control} {run.control_value[k]:.4g} {run.control_unit}"
     if not bool(run.converged[k]):
         top += "  NOT CONVERGED"
     bottom = LABELS[name] + (f", deformed x{scale:.3g}" if deformed else "")
@@ -272,24 +275,40 @@ def axes_pixels(fig: Figure, ax: Axes) -> tuple[float, float, float, float]:
 
 
 CURVE_X = "imposed_displacement"
+CURVE_X_BUILTIN = (CURVE_X, "load_factor", "control")
+"""The abscissae of the load curve besides the gauges: the imposed displacement and the load
+factor lambda (the same values: the load-point displacement, mm) and the controlled quantity."""
 
 
 def curve_x(run: RecordedRun, x: str = CURVE_X) -> np.ndarray:
-    """The abscissa (s,) of the load curve, mm: the imposed displacement or the readings of the
-    recorded gauge ``x`` (``RecordedRun.gauges``); InputError naming the choices otherwise."""
-    if x == CURVE_X:
+    """The abscissa (s,) of the load curve in step order: the imposed displacement or the load
+    factor lambda (both mm; they go back on a snap-back), the controlled quantity
+    (``RecordedRun.control_value``, in ``control_unit``) or the readings of the recorded gauge
+    ``x`` (``RecordedRun.gauges``, mm); InputError naming the choices otherwise."""
+    if x in (CURVE_X, "load_factor"):
         return np.asarray(run.imposed_displacement, dtype=np.float64)
+    if x == "control":
+        return np.asarray(run.control_value, dtype=np.float64)
     if x not in run.gauges:
-        choices = ", ".join([CURVE_X, *run.gauges])
-        raise InputError(f"--x: {x!r} is neither the imposed displacement nor a recorded gauge; choices: {choices}")
+        choices = ", ".join([*CURVE_X_BUILTIN, *run.gauges])
+        raise InputError(f"--x: {x!r} is neither a quantity of every run nor a recorded gauge; choices: {choices}")
     return np.asarray(run.gauges[x], dtype=np.float64)
 
 
-def draw_curve(ax: Axes, run: RecordedRun, marker_step: int | None = None, x_name: str = CURVE_X) -> Line2D:
-    """The load (N) against the imposed displacement (or the gauge ``x_name``, mm) from the origin
-    into ``ax``, non-converged steps as red crosses; returns the circle marker, placed at step
-    index ``marker_step`` if given."""
+def curve_label(run: RecordedRun, x: str = CURVE_X) -> str:
+    """The axis label of abscissa ``x`` (see ``curve_x``), with its unit."""
     u = unit(run, "length")
+    if x == "control":
+        return f"{run.control_quantity} ({run.control_unit})"
+    name = {CURVE_X: "imposed displacement", "load_factor": "load factor lambda"}.get(x, x)
+    return f"{name} ({u})"
+
+
+def draw_curve(ax: Axes, run: RecordedRun, marker_step: int | None = None, x_name: str = CURVE_X) -> Line2D:
+    """The load (N) against the imposed displacement (or another abscissa ``x_name``, see
+    ``curve_x``) from the origin into ``ax``, one line through the steps in their order (a
+    snap-back shows as the abscissa going back), non-converged steps as red crosses; returns the
+    circle marker, placed at step index ``marker_step`` if given."""
     along = curve_x(run, x_name)
     x = np.concatenate([[0.0], along])
     y = np.concatenate([[0.0], np.asarray(run.load, dtype=np.float64)])
@@ -305,7 +324,7 @@ def draw_curve(ax: Axes, run: RecordedRun, marker_step: int | None = None, x_nam
             mew=1.5,
             label=f"not converged ({int(bad.sum())})",
         )
-    ax.set_xlabel(f"{'imposed displacement' if x_name == CURVE_X else x_name} ({u})", fontsize=8)
+    ax.set_xlabel(curve_label(run, x_name), fontsize=8)
     ax.set_ylabel(f"load ({unit(run, 'load')})", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.grid(True, lw=0.6, color="0.88")

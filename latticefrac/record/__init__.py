@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 from latticefrac.errors import InputError, LatticeFracError
-from latticefrac.record.schema import FIELDS, UNITS
+from latticefrac.record.schema import DEFAULT_CONTROL, FIELDS, UNITS
 
 if TYPE_CHECKING:
     import numpy as np
@@ -53,6 +53,12 @@ class Observer(Protocol):
         """The run's summary; also called (with what is known) after an interruption."""
 
 
+def _empty() -> np.ndarray:
+    import numpy as np
+
+    return np.zeros(0)
+
+
 @dataclass(frozen=True, eq=False)
 class RecordedRun:
     """A fracture run as recorded. Shapes: n particles, m elements, g Gauss points, s steps.
@@ -66,6 +72,14 @@ class RecordedRun:
     u, v (mm) and theta (rad). solver: the linear solver the steps used (its name, e.g.
     ``cholmod``; the requested one, e.g. ``auto``, where no step names it). gauges: name ->
     (s,) readings of the problem's gauges (mm, ``FractureProblem.gauges``).
+
+    imposed_displacement is the load factor lambda, the load-point displacement (mm): under
+    indirect control it goes back on a snap-back. control: the control mode (``displacement``,
+    ``cmod``, ``dissipation``, ``events``), control_quantity and control_unit what
+    control_value (s,) holds (``latticefrac.fracture.control.CURVE_QUANTITY``): the imposed
+    displacement (mm), a gauge reading (mm), the softening law's dissipated energy (N mm) or the
+    event's load factor (mm). Left empty (a recording made before the control modes),
+    control_value is imposed_displacement and the control ``schema.DEFAULT_CONTROL``.
     """
 
     scene: str
@@ -87,6 +101,15 @@ class RecordedRun:
     log: list
     fields: dict = field(default_factory=dict)
     gauges: dict = field(default_factory=dict)
+    control_value: np.ndarray = field(default_factory=_empty)
+    control: str = DEFAULT_CONTROL[0]
+    control_quantity: str = DEFAULT_CONTROL[1]
+    control_unit: str = DEFAULT_CONTROL[2]
+
+    def __post_init__(self) -> None:
+        if len(self.control_value) == 0 and len(self.imposed_displacement):
+            # displacement control: what the steps controlled is the imposed displacement
+            object.__setattr__(self, "control_value", self.imposed_displacement.astype(float, copy=True))
 
     @property
     def n_steps(self) -> int:
@@ -107,6 +130,17 @@ class RecordedRun:
             if values[i] is not None:
                 return i
         return None
+
+
+def control_of(mode: str) -> tuple[str, str, str]:
+    """(mode, quantity, unit) of control mode ``mode``: what ``StepResult.control_value`` holds
+    under it (``latticefrac.fracture.control.CURVE_QUANTITY``); InputError naming the modes."""
+    from latticefrac.fracture.control import CURVE_QUANTITY
+
+    if mode not in CURVE_QUANTITY:
+        raise InputError(f"control: {mode!r} is not one of {', '.join(CURVE_QUANTITY)}")
+    quantity, unit = CURVE_QUANTITY[mode]
+    return mode, quantity, unit
 
 
 def cracked_facets(damage: np.ndarray, threshold: float) -> np.ndarray:
@@ -162,11 +196,14 @@ def recorded_run_from_steps(
     solver: str = "",
     fields: Iterable[str] = FIELDS,
     every: int = 1,
+    control: str | None = None,
 ) -> RecordedRun:
     """What a recording of ``steps`` would hold, built in memory (for tests and notebooks).
-    solver: "" takes the name the last step's solver statistics give."""
+    solver: "" takes the name the last step's solver statistics give; control: the control mode,
+    None takes ``steps.control`` (a ``fracture.RunRecord``), else ``displacement``."""
     import numpy as np
 
+    mode, quantity, unit = control_of(control or str(getattr(steps, "control", DEFAULT_CONTROL[0])))
     lat = problem.lattice
     particles = lat.particles
     verts = particles.vertices if particles is not None else np.zeros((0, 2))
@@ -197,4 +234,8 @@ def recorded_run_from_steps(
         [step_log_line(s) for s in steps],
         raw,
         {name: np.array([s.gauges[name] for s in steps]) for name in (steps[0].gauges if len(steps) else {})},
+        np.array([s.control_value for s in steps], dtype=float),
+        mode,
+        quantity,
+        unit,
     )

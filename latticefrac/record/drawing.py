@@ -16,7 +16,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.components import ColorBatch, LineStrip2DBatch
 
-from latticefrac.record.schema import ENTITY, TIMELINE_NM, TIMELINE_STEP
+from latticefrac.record.schema import DEFAULT_CONTROL, ENTITY, TIMELINE_NM, TIMELINE_STEP
 
 if TYPE_CHECKING:
     from latticefrac.fracture import FractureProblem
@@ -77,10 +77,17 @@ def closed_outlines(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return index, new_off
 
 
-def make_blueprint(bounds: Bounds, color_by: str, deformed: bool, gauges: tuple[str, ...] = ()) -> rrb.Blueprint:
+def make_blueprint(
+    bounds: Bounds,
+    color_by: str,
+    deformed: bool,
+    gauges: tuple[str, ...] = (),
+    control: tuple[str, str] = DEFAULT_CONTROL[1:],
+) -> rrb.Blueprint:
     """The stored layout: the specimen (bounds x0, y0, x1, y1 in mm) beside the load series, the
-    gauges' series (mm, if the problem has gauges), the normalised curve and tabs of log, info,
-    summary and cracked Gauss points."""
+    series of the controlled quantity (control: its name and unit), the gauges' series (mm, if the
+    problem has gauges), the normalised curve and tabs of log, info, summary, the load factor
+    lambda (mm) and cracked Gauss points."""
     x0, y0, x1, y1 = bounds
     pad = (0.1 if deformed else 0.03) * max(x1 - x0, y1 - y0)
     hidden: dict[Any, Any] = {
@@ -99,8 +106,15 @@ def make_blueprint(bounds: Bounds, color_by: str, deformed: bool, gauges: tuple[
     everything = rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
     load = rrb.TimeSeriesView(
         name=f"load (N): x = step, or {TIMELINE_NM} on that timeline",
-        origin=ENTITY.curve,
+        origin=ENTITY.load,
         axis_x=rrb.TimeAxis(view_range=everything),
+    )
+    quantity, unit = control
+    controlled = rrb.TimeSeriesView(
+        name=f"controlled: {quantity} ({unit})", origin=ENTITY.control, axis_x=rrb.TimeAxis(view_range=everything)
+    )
+    load_factor = rrb.TimeSeriesView(
+        name="load factor lambda (mm)", origin=ENTITY.load_factor, axis_x=rrb.TimeAxis(view_range=everything)
     )
     curve = rrb.Spatial2DView(
         name="load / peak against u / |u final| (snap-back safe)",
@@ -115,14 +129,15 @@ def make_blueprint(bounds: Bounds, color_by: str, deformed: bool, gauges: tuple[
         rrb.TextLogView(name="log", origin=ENTITY.log),
         rrb.TextDocumentView(name="run", origin=ENTITY.info),
         rrb.TextDocumentView(name="summary", origin=ENTITY.summary),
+        load_factor,
         cracked,
     )
-    plots: list[Any] = [load, curve, texts]
+    plots: list[Any] = [load, controlled, curve, texts]
     if gauges:
         readings = rrb.TimeSeriesView(
             name=f"gauges (mm): {', '.join(gauges)}", origin=ENTITY.gauges, axis_x=rrb.TimeAxis(view_range=everything)
         )
-        plots.insert(1, readings)
+        plots.insert(2, readings)
     return rrb.Blueprint(
         rrb.Horizontal(specimen, rrb.Vertical(*plots, row_shares=[2] * len(plots)), column_shares=[3, 2]),
         rrb.TimePanel(timeline=TIMELINE_STEP),
@@ -175,10 +190,16 @@ def info_markdown(
     )
 
 
-def log_static_drawing(stream: rr.RecordingStream, lattice: Lattice, outlines: pa.Array | None, bounds: Bounds) -> None:
+def log_static_drawing(
+    stream: rr.RecordingStream,
+    lattice: Lattice,
+    outlines: pa.Array | None,
+    bounds: Bounds,
+    control: tuple[str, str] = DEFAULT_CONTROL[1:],
+) -> None:
     """Log what is drawn once: the y flip of the specimen (2D views are y-down), the grey
     particle outlines (None: the lattice has none), nodes, members, facets, the series styles
-    and the axes of the normalised curve."""
+    (control: the quantity the steps control and its unit) and the axes of the normalised curve."""
     s, lat = stream, lattice
     _, y0, _, y1 = bounds
     s.log(ENTITY.specimen, rr.Transform3D(translation=[0.0, y0 + y1, 0.0], scale=[1.0, -1.0, 1.0]), static=True)
@@ -193,6 +214,9 @@ def log_static_drawing(stream: rr.RecordingStream, lattice: Lattice, outlines: p
         s.log(ENTITY.facets, rr.LineStrips2D(facets, radii=-0.5, colors=0x606060FF, draw_order=21.0), static=True)
     s.log(ENTITY.load, rr.SeriesLines(colors=0x1F77B4FF, names="load (N)", widths=2.0), static=True)
     s.log(ENTITY.cracked, rr.SeriesLines(colors=CRACK, names="cracked Gauss points"), static=True)
+    quantity, unit = control
+    s.log(ENTITY.control, rr.SeriesLines(colors=0x2CA02CFF, names=f"{quantity} ({unit})", widths=2.0), static=True)
+    s.log(ENTITY.load_factor, rr.SeriesLines(colors=0x9467BDFF, names="load factor (mm)", widths=2.0), static=True)
     s.log(ENTITY.curve2d, rr.Transform3D(translation=[0.0, 1.0, 0.0], scale=[1.0, -1.0, 1.0]), static=True)
     axes = rr.LineStrips2D(
         [[[0.0, 1.05], [0.0, 0.0], [1.05, 0.0]]],

@@ -1,5 +1,6 @@
 """Output files that are never mixed, lost or left half-way without a trace, for the observers
-that write files (``RerunRecorder`` of ``latticefrac.record.writer``), and the live-viewer check.
+that write files (``RerunRecorder`` of ``latticefrac.record.writer``), the live-viewer check and
+the check of the recorder's options (``check_recorder_options``).
 
 How a recording is written:
 
@@ -32,6 +33,7 @@ advisory and may not work on network file systems.
 from __future__ import annotations
 
 import errno
+import math
 import os
 import signal
 import socket
@@ -43,8 +45,11 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
+import numpy as np
+
 from latticefrac.errors import InputError
 from latticefrac.record import RecordingError, RecordingWriteError
+from latticefrac.record.schema import COLOR_BY
 
 try:
     import fcntl
@@ -233,3 +238,38 @@ def check_live_viewer(url: str | None = None, timeout: float = 2.0) -> str:
             f"'rerun' (it listens on {DEFAULT_VIEWER}), or record to a file with --record and drop --live"
         ) from None
     return url
+
+
+def check_recorder_options(
+    path: Any, live: Any, every: Any, color_by: Any, exaggeration: Any, application_id: Any
+) -> None:
+    """The options of ``RerunRecorder`` (see there); InputError naming the option and its value."""
+    if path is None and live is False:
+        raise InputError(
+            "RerunRecorder needs a path (an .rrd file) or live=True / a viewer URL / 'spawn', got path=None, live=False"
+        )
+    if path is not None:
+        if Path(path).is_dir():
+            raise InputError(f"path: {str(path)!r} is a folder; give an .rrd file name")
+        if not Path(path).parent.exists():
+            raise InputError(f"path: the folder of {str(path)!r} does not exist")
+    if not (
+        live is False or live is True or (isinstance(live, str) and (live == "spawn" or live.startswith(LIVE_SCHEMES)))
+    ):
+        raise InputError(
+            f"live: {live!r} is not True, False, 'spawn' or a viewer URL starting with "
+            f"{', '.join(LIVE_SCHEMES)} (e.g. {DEFAULT_VIEWER})"
+        )
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise InputError(f"every: must be an integer >= 1, got {every!r}")
+    if color_by not in COLOR_BY:
+        raise InputError(f"color_by: {color_by!r} is not one of {', '.join(COLOR_BY)}")
+    if exaggeration is not None:
+        try:
+            ok = math.isfinite(float(exaggeration)) and float(exaggeration) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError(f"exaggeration: must be a positive number or None (automatic), got {exaggeration!r}")
+    if not isinstance(application_id, str) or not application_id:
+        raise InputError(f"application_id: must be a non-empty string, got {application_id!r}")

@@ -36,14 +36,30 @@ from rerun.chunk import RrdReader
 
 from latticefrac.errors import InputError
 from latticefrac.record import NotARecordingError, RecordedRun, RecordingError, TruncatedRecordingWarning
-from latticefrac.record.schema import ENTITY, FORMAT, GAUGE_PREFIX, META_KEYS, TIMELINE_STEP, field_shape
+from latticefrac.record.schema import (
+    DEFAULT_CONTROL,
+    ENTITY,
+    FORMAT,
+    GAUGE_PREFIX,
+    META_KEYS,
+    TIMELINE_STEP,
+    field_shape,
+)
 
 RRD_MAGIC = b"RRF2"
 _STREAM_HEADER = 12
 _MESSAGE_HEADER = struct.Struct("<QQ")  # kind, payload length
 _MESSAGE_KINDS = (1, 2, 3)  # store info, Arrow data, blueprint activation; 0 is the end
 _ROW_ID = "rerun.controls.RowId"
-_PER_STEP = ("imposed_displacement", "load", "iterations", "converged", "cracked_gauss_points", "solver")
+_PER_STEP = (
+    "imposed_displacement",
+    "control_value",
+    "load",
+    "iterations",
+    "converged",
+    "cracked_gauss_points",
+    "solver",
+)
 
 
 # ------------------------------------------------------------------------------------ opening
@@ -225,6 +241,10 @@ def _read(path: str | os.PathLike, with_fields: bool = True) -> tuple[RecordedRu
     gauge_names = json.loads(meta.get("gauges_json") or "[]")
     gauge_rows = {name: ent.rows(ENTITY.steps, GAUGE_PREFIX + name) for name in gauge_names}
     gauges = {name: np.array([_scalar(rows.get(k), np.nan) for k in steps], float) for name, rows in gauge_rows.items()}
+    # a recording from before the control modes has neither: RecordedRun fills in displacement control
+    control_value = column("control_value", float) if per_step["control_value"] else np.zeros(0)
+    keys = ("control", "control_quantity", "control_unit")
+    control = [meta[key] or default for key, default in zip(keys, DEFAULT_CONTROL)]
     run = RecordedRun(
         meta["scene"] or "",
         json.loads(meta["parameters_json"] or "{}"),
@@ -245,6 +265,8 @@ def _read(path: str | os.PathLike, with_fields: bool = True) -> tuple[RecordedRu
         [_scalar(logs.get(k), "") for k in steps],
         raw,
         gauges,
+        control_value,
+        *control,
     )
     extra = {
         "meta": meta,
@@ -284,7 +306,8 @@ def read_rrd(path: str | os.PathLike) -> RecordedRun:
 
 def inspect_rrd(path: str | os.PathLike) -> dict:
     """A short description of a recording (for ``latticefrac inspect``): scene, sizes, steps,
-    peak load (N) and its displacement (mm), the solver used and the one requested, fields,
+    peak load (N) and its displacement (mm), the control mode and what it controls (quantity,
+    unit), the solver used and the one requested, fields,
     ``complete`` (False for a file without footer or summary, or cut short; ``note`` says why
     and which steps were recovered) and ``interrupted`` (the run was stopped early)."""
     run, extra = _read(path, with_fields=False)
@@ -310,6 +333,9 @@ def inspect_rrd(path: str | os.PathLike) -> dict:
         "peak_load": float(loads[peak]) if peak is not None else None,
         "displacement_at_peak": float(run.imposed_displacement[peak]) if peak is not None else None,
         "peak_step": int(run.step[peak]) if peak is not None else None,
+        "control": run.control,
+        "control_quantity": run.control_quantity,
+        "control_unit": run.control_unit,
         "final_cracked_gauss_points": int(run.cracked[-1]) if run.n_steps else None,
         "all_converged": bool(run.converged.all()) if run.n_steps else None,
         "fields": extra["field_counts"],

@@ -62,6 +62,8 @@ class RecordingEntities:
     deformed_cracks: str = "/specimen/deformed/cracks"
     curve: str = "/curve"
     load: str = "/curve/load"
+    control: str = "/curve/control"
+    load_factor: str = "/curve/load_factor"
     curve2d: str = "/curve2d"
     curve2d_axes: str = "/curve2d/axes"
     curve2d_curve: str = "/curve2d/curve"
@@ -91,11 +93,22 @@ META_KEYS: tuple[str, ...] = (
     "exaggeration",
     "crack_threshold",
     "gauges_json",
+    "control",
+    "control_quantity",
+    "control_unit",
 )
 
-# per-step values at ENTITY.steps (AnyValues): name -> unit; ``solver`` is the linear solver's name
+DEFAULT_CONTROL: tuple[str, str, str] = ("displacement", "imposed displacement", "mm")
+"""(mode, quantity, unit) of a recording without ``control`` in its metadata (written before
+the control modes): displacement control, its controlled quantity the imposed displacement."""
+
+# per-step values at ENTITY.steps (AnyValues): name -> unit; ``solver`` is the linear solver's name;
+# ``imposed_displacement`` is the load factor lambda (the load-point displacement, mm; it goes back
+# on a snap-back), ``control_value`` what the steps control, in the unit ``control_unit`` of the
+# metadata (``latticefrac.fracture.control.CURVE_QUANTITY``)
 STEP_VALUES: dict[str, str] = {
     "imposed_displacement": "mm",
+    "control_value": "control",
     "load": "N",
     "iterations": "1",
     "converged": "bool",
@@ -118,6 +131,12 @@ GAUGE_PREFIX = "gauge_"
 def gauge_path(name: str) -> str:
     """The entity of gauge ``name``'s series (Scalars, mm), under ``ENTITY.gauges``."""
     return f"{ENTITY.gauges}/{name}"
+
+
+def control_meta(mode: str, quantity: str, unit: str) -> dict[str, str]:
+    """The control keys of the metadata at ENTITY.meta: the control mode, what the per-step
+    ``control_value`` holds and its unit."""
+    return {"control": mode, "control_quantity": quantity, "control_unit": unit}
 
 
 def field_shape(name: str, n: int, m: int, g: int) -> tuple[int, ...]:

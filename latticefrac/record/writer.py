@@ -2,14 +2,14 @@
 
 The layout of a recording (entity paths, timelines, names) is in ``latticefrac.record.schema``;
 what is logged where is described in ``latticefrac.record.rerun_io``; how the file is kept safe
-(the lock, the partial file renamed in place, signals, a full disk, the viewer check) in
-``latticefrac.record.file_safety``; what is drawn for the viewer in ``latticefrac.record.drawing``.
+(the lock, the partial file renamed in place, signals, a full disk, the viewer check, the
+options) in ``latticefrac.record.file_safety``; what is drawn for the viewer in
+``latticefrac.record.drawing``.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 import uuid
 import warnings
@@ -23,13 +23,13 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from latticefrac.errors import InputError
 from latticefrac.jsonio import dumps
 from latticefrac.particles import facet_motion, incidence, move_points, particle_max
 from latticefrac.record import (
     RecordingError,
     RecordingWriteError,
     check_crack_threshold,
+    control_of,
     cracked_facets,
     raw_field,
     solver_name,
@@ -47,11 +47,10 @@ from latticefrac.record.drawing import (
     viridis,
 )
 from latticefrac.record.file_safety import (
-    DEFAULT_VIEWER,
     FULL_BELOW_BYTES,
-    LIVE_SCHEMES,
     check_free_space,
     check_live_viewer,
+    check_recorder_options,
     file_size,
     flush,
     lock_output,
@@ -61,8 +60,8 @@ from latticefrac.record.file_safety import (
     write_failure,
 )
 from latticefrac.record.schema import (
-    COLOR_BY,
     CRACK_THRESHOLD,
+    DEFAULT_CONTROL,
     ENTITY,
     FIELDS,
     FORMAT,
@@ -72,6 +71,7 @@ from latticefrac.record.schema import (
     TIMELINE_STEP,
     UNITS,
     VERSION,
+    control_meta,
     field_shape,
     gauge_path,
     parse_fields,
@@ -81,44 +81,11 @@ if TYPE_CHECKING:
     from latticefrac.fracture import FractureProblem, StepResult
 
 # per-step values (schema.STEP_VALUES) as plain Python numbers, by unit
-_CAST = {"mm": float, "N": float, "N mm": float, "s": float, "1": int, "bool": bool}
+_CAST = {"control": float, "mm": float, "N": float, "N mm": float, "s": float, "1": int, "bool": bool}
 
 
 def _nm(value_mm: float) -> int:
     return int(round(float(value_mm) * 1e6))
-
-
-# ------------------------------------------------------------------------------------ options
-def _check_options(path: Any, live: Any, every: Any, color_by: Any, exaggeration: Any, application_id: Any) -> None:
-    if path is None and live is False:
-        raise InputError(
-            "RerunRecorder needs a path (an .rrd file) or live=True / a viewer URL / 'spawn', got path=None, live=False"
-        )
-    if path is not None:
-        if Path(path).is_dir():
-            raise InputError(f"path: {str(path)!r} is a folder; give an .rrd file name")
-        if not Path(path).parent.exists():
-            raise InputError(f"path: the folder of {str(path)!r} does not exist")
-    if not (
-        live is False or live is True or (isinstance(live, str) and (live == "spawn" or live.startswith(LIVE_SCHEMES)))
-    ):
-        raise InputError(
-            f"live: {live!r} is not True, False, 'spawn' or a viewer URL starting with "
-            f"{', '.join(LIVE_SCHEMES)} (e.g. {DEFAULT_VIEWER})"
-        )
-    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
-        raise InputError(f"every: must be an integer >= 1, got {every!r}")
-    if color_by not in COLOR_BY:
-        raise InputError(f"color_by: {color_by!r} is not one of {', '.join(COLOR_BY)}")
-    if exaggeration is not None:
-        try:
-            ok = math.isfinite(float(exaggeration)) and float(exaggeration) > 0
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise InputError(f"exaggeration: must be a positive number or None (automatic), got {exaggeration!r}")
-    if not isinstance(application_id, str) or not application_id:
-        raise InputError(f"application_id: must be a non-empty string, got {application_id!r}")
 
 
 # ------------------------------------------------------------------------------------- writer
@@ -144,7 +111,10 @@ class RerunRecorder:
     drawn as a crack (``schema.CRACK_THRESHOLD``, open cracks; 0: every damaged facet), stated in
     the run's info. The problem's gauges (``FractureProblem.gauges``) are recorded per step (mm)
     with their own plot. Every step is flushed, so an interrupted run keeps every finished step.
-    Each step records the linear solver it used (its name).
+    Each step records the linear solver it used (its name), what it controlled
+    (``StepResult.control_value``) and the load factor lambda (``imposed_displacement``, mm); the
+    control mode is ``info["control"]``, else ``info["parameters"]["control"]`` (the scenes'),
+    else ``displacement``.
     """
 
     def __init__(
@@ -161,7 +131,7 @@ class RerunRecorder:
         viewer_timeout: float = 2.0,
         crack_threshold: float = CRACK_THRESHOLD,
     ) -> None:
-        _check_options(path, live, every, color_by, exaggeration, application_id)
+        check_recorder_options(path, live, every, color_by, exaggeration, application_id)
         self.crack_threshold = check_crack_threshold(crack_threshold)
         self.fields = parse_fields(fields, "fields")
         if live is True or (isinstance(live, str) and live != "spawn"):
@@ -201,7 +171,8 @@ class RerunRecorder:
     # -------------------------------------------------------------------------------- start
     def start(self, problem: FractureProblem, info: dict) -> None:
         """Open the file / the viewer and log the static data: metadata, lattice, outlines,
-        blueprint. info: ``scene``, ``parameters`` and ``solver`` (the requested one)."""
+        blueprint. info: ``scene``, ``parameters``, ``solver`` (the requested one) and ``control``
+        (the control mode; default: ``parameters["control"]``, else displacement)."""
         if self.stream is not None or self._finished:
             raise RecordingError("RerunRecorder.start called twice: use one recorder per run")
         info = dict(info or {})
@@ -209,9 +180,10 @@ class RerunRecorder:
         self.scene = str(info.get("scene", ""))
         self.parameters = dict(info.get("parameters") or {})
         self.solver = str(info.get("solver", self.parameters.get("solver", "")))
+        self.control = control_of(str(info.get("control") or self.parameters.get("control") or DEFAULT_CONTROL[0]))
         self._prepare(problem)
         self.gauges = tuple(problem.gauges)
-        self.blueprint = make_blueprint(self._bounds, self.color_by, self.deformed, self.gauges)
+        self.blueprint = make_blueprint(self._bounds, self.color_by, self.deformed, self.gauges, self.control[1:])
         stream = rr.RecordingStream(self.application_id, recording_id=str(uuid.uuid4()))
         self.stream = stream
         try:
@@ -324,6 +296,7 @@ class RerunRecorder:
             field_shapes_json=dumps({name: field_shape(name, n, m, g) for name in FIELDS}),
             crack_threshold=float(self.crack_threshold),
             gauges_json=dumps(list(self.gauges)),
+            **control_meta(*self.control),
         )
         s.log(ENTITY.meta, rr.AnyValues(**meta), static=True)
         flat = {
@@ -349,9 +322,15 @@ class RerunRecorder:
         )
         s.log(ENTITY.info, rr.TextDocument(info, media_type="text/markdown"), static=True)
         s.log(ENTITY.summary, rr.TextDocument("*running...*", media_type="text/markdown"), static=True)
-        log_static_drawing(s, lat, self._outlines, self._bounds)
+        log_static_drawing(s, lat, self._outlines, self._bounds, self.control[1:])
         for name in self.gauges:
             s.log(gauge_path(name), rr.SeriesLines(names=f"{name} (mm)", widths=2.0), static=True)
+
+    def _log_control(self, result: StepResult) -> None:
+        """What the step controlled and the load factor lambda (mm), Scalars along the timelines."""
+        assert self.stream is not None
+        self.stream.log(ENTITY.control, rr.Scalars(float(result.control_value)))
+        self.stream.log(ENTITY.load_factor, rr.Scalars(float(result.imposed_displacement)))
 
     # --------------------------------------------------------------------------------- step
     def step(self, result: StepResult) -> None:
@@ -417,6 +396,7 @@ class RerunRecorder:
             s.log(gauge_path(name), rr.Scalars(float(result.gauges[name])))
         s.log(ENTITY.steps, rr.AnyValues(**values))
         s.log(ENTITY.load, rr.Scalars(float(result.load)))
+        self._log_control(result)
         s.log(ENTITY.cracked, rr.Scalars(float(result.cracked_gauss_points)))
         self._curve.append((float(result.imposed_displacement), float(result.load)))
         log_curve2d(s, self._curve, self._u_max)
