@@ -380,7 +380,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--x",
         default="imposed_displacement",
         metavar="NAME",
-        help="with --curve: the abscissa, imposed_displacement (default) or a recorded gauge (e.g. cmod)",
+        help=(
+            "with --curve: the abscissa: imposed_displacement (default), load_factor (lambda, the load-point "
+            "displacement, mm; goes back on a snap-back), control (the controlled quantity: imposed displacement, "
+            "gauge reading, the softening law's dissipated energy or the event's load factor, with its unit) or a "
+            "recorded gauge (e.g. cmod)"
+        ),
     )
     p.add_argument(
         "--crack-threshold",

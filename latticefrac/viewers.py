@@ -6,7 +6,7 @@ drawing functions in the entry-point group ``latticefrac.viewers`` (``pyproject.
 scene's ``figure`` and the CLI's ``render`` command name what they need:
 
 - ``render``: ``render(run, out, step=None, **options)``, a step image or a movie by suffix;
-- ``render_curve``: ``render_curve(run, path, marker_step=None)``, the load-displacement curve;
+- ``render_curve``: ``render_curve(run, path, marker_step=None, x="imposed_displacement")``, the load curve against ``x``: ``imposed_displacement``, ``load_factor``, ``control`` or a recorded gauge;
 - ``zero_energy_modes``, ``uniaxial``, ``beam_convergence``: ``(result, path)``, the elastic
   scenes' ``--plot`` figures.
 

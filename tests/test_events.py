@@ -271,4 +271,4 @@ def test_scenes_take_control_events(tmp_path, capsys):
     assert summary["all_converged"] and summary["total_iterations"] == 0 and summary["solver"]["events"] > 10
     assert summary["parameters"]["control"] == "events" and summary["peak_load"] > 0
     assert main(["run", "double-edge-notched", "--set", "control=arc-length", "-q"]) == 2
-    assert "'control' must be one of displacement, events" in capsys.readouterr().err
+    assert "'control' must be one of displacement, cmod, dissipation, events" in capsys.readouterr().err

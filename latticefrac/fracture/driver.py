@@ -449,6 +449,7 @@ def execute(
     t0 = time.perf_counter()
     record = RunRecord([], control=ControlMode.parse(control).value)
     info = dict(info or {})
+    info.setdefault("control", record.control)
     started: list[Any] = []
     completed = False
     kept = 0
