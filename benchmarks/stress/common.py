@@ -94,9 +94,10 @@ def curve_numbers(steps) -> dict:
     }
 
 
-def attempt(build, solver="auto", keep_steps=False, **run_options) -> dict:
-    """Build a FractureProblem with ``build()`` and run it to the end, classifying the outcome.
-    Never raises: latticefrac errors become outcome ``error``, any other exception ``BUG``."""
+def attempt(build, solver="auto", keep_steps=False, control="displacement", **control_options) -> dict:
+    """Build a FractureProblem with ``build()`` and run it to the end under ``control``
+    (``fracture.run_controlled``), classifying the outcome. Never raises: latticefrac errors
+    become outcome ``error``, any other exception ``BUG``."""
     out = {"outcome": None, "message": "", "warnings": []}
     steps = []
     t0 = time.perf_counter()
@@ -107,7 +108,7 @@ def attempt(build, solver="auto", keep_steps=False, **run_options) -> dict:
             out["particles"] = problem.lattice.n_nodes
             out["elements"] = problem.lattice.n_elements
             out["lattice_notes"] = list(problem.lattice.notes)
-            for step in fracture.run(problem, solver=solver, **run_options):
+            for step in fracture.run_controlled(problem, solver, control, control_options):
                 steps.append(step)
         except LatticeFracError as exc:
             out["outcome"] = "error"

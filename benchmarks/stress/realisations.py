@@ -64,7 +64,7 @@ def run_seed(a, seed) -> dict:
         generated["seconds"] = time.perf_counter() - t0
         return problem
 
-    rec = common.attempt(build, solver=p.solver, keep_steps=True)
+    rec = common.attempt(build, solver=p.solver, keep_steps=True, control=a.control)
     steps = rec.pop("_steps", [])
     rec["seed"] = seed
     rec["generate_seconds"] = generated.get("seconds")
@@ -83,10 +83,8 @@ def run_seed(a, seed) -> dict:
         rec["largest_load_drop_over_peak"] = float(
             max(0.0, -np.diff([0.0] + [s.load for s in steps]).max()) / rec["peak_load"]
         )
-    # separation: the run stopped on the load criterion before its last target
-    rec["separated"] = bool(
-        rec["outcome"] == "ok" and rec["steps"] < p.steps and rec["final_load_over_peak"] < p.stop_fraction
-    )
+    # separation: the run stopped on the load criterion
+    rec["separated"] = bool(rec["outcome"] == "ok" and rec["final_load_over_peak"] < p.stop_fraction)
     return rec
 
 
@@ -280,6 +278,7 @@ def main():
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--stop-fraction", type=float, default=0.02)
     ap.add_argument("--solver", default="auto")
+    ap.add_argument("--control", default="displacement", help="displacement, dissipation, cmod or events")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time (separate processes, 1 Numba thread each)")
     ap.add_argument("--out", default="realisations.json")
     ap.add_argument("--no-readme", action="store_true")

@@ -1,10 +1,12 @@
-"""Fracture under displacement control (Section 4 of the paper).
+"""Fracture (Section 4 of the paper) under displacement, gauge (cmod) or dissipation control, or event by event.
 
 - ``options``: ``SecantOptions``, the tolerances and limits of the secant iteration;
 - ``problem``: ``FractureProblem``, ``StepResult``, targets and element-size checks;
 - ``secant``: ``SecantState``, the trial and committed state and its secant iteration (eq. 23);
-- ``driver``: ``run`` (a generator of ``StepResult``), ``execute`` (run to the end for
-  observers) and ``summarize`` (the JSON summary).
+- ``driver``: ``run`` (a generator of ``StepResult``), ``run_controlled`` (the same under any
+  control), ``execute`` (run to the end for observers) and ``summarize`` (the JSON summary);
+- ``control`` and ``indirect``: the cmod and dissipation controls (``run_cmod``,
+  ``run_dissipation``); ``events``: event-by-event analysis (``run_events``).
 
 Names are imported on first use, so that ``latticefrac.fracture.options`` stays light.
 """
@@ -32,6 +34,9 @@ _LAZY = {
     "sawtooth": "sawtooth",
     "execute": "driver",
     "run": "driver",
+    "run_controlled": "driver",
+    "run_cmod": "indirect",
+    "run_dissipation": "indirect",
     "summarize": "driver",
 }
 

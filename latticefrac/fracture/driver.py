@@ -397,14 +397,17 @@ CONTROL_OPTIONS = {
 ``events.run_events``)."""
 
 
-def _runner(problem: FractureProblem, solver: str, control: str, options: dict[str, Any]) -> Iterator[StepResult]:
+def run_controlled(
+    problem: FractureProblem, solver: str, control: str = "displacement", options: dict[str, Any] | None = None
+) -> Iterator[StepResult]:
     """The step generator of ``control`` (``vocabulary.ControlMode``): "displacement" (``run``,
     the secant iteration under the imposed displacements), "cmod" and "dissipation"
     (``indirect``) or "events" (``events.run_events``), with its ``options``
-    (``CONTROL_OPTIONS``)."""
+    (``CONTROL_OPTIONS``); InputError for options the control does not take."""
     from latticefrac.vocabulary import ControlMode
 
     mode = ControlMode.parse(control)
+    options = dict(options or {})
     unknown = sorted(set(options) - set(CONTROL_OPTIONS[mode.value]))
     if unknown:
         takes = ", ".join(CONTROL_OPTIONS[mode.value]) or "none"
@@ -454,7 +457,7 @@ def execute(
     completed = False
     kept = 0
     try:
-        steps = _runner(problem, solver, control, control_options or {})  # bad options refused before any file
+        steps = run_controlled(problem, solver, control, control_options)  # bad options refused before any file
         for observer in observers:
             observer.start(problem, info)
             started.append(observer)
