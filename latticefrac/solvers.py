@@ -73,6 +73,32 @@ class SolverStats:
         return d
 
 
+class OneBlasThread:
+    """Context manager: every BLAS library of ``controller`` (a ``threadpoolctl.ThreadpoolController``,
+    whose library scan is done once) runs on one thread inside the block, and on its former
+    number of threads after it: what ``controller.limit(limits=1, user_api="blas")`` does,
+    without that call's per-entry ``info()`` of every library (90 us per solve, 3 % of a small
+    fracture run). One block at a time (not re-entrant); a library that cannot report its
+    number of threads is left alone."""
+
+    def __init__(self, controller: Any) -> None:
+        self._libraries = controller.select(user_api="blas").lib_controllers
+        self._restore: list[tuple[Any, int]] = []
+
+    def __enter__(self) -> None:
+        self._restore = []
+        for library in self._libraries:
+            threads = library.num_threads
+            if threads is not None and threads != 1:
+                library.set_num_threads(1)
+                self._restore.append((library, threads))
+
+    def __exit__(self, *exc: object) -> None:
+        for library, threads in self._restore:
+            library.set_num_threads(threads)
+        self._restore = []
+
+
 # below this many unknowns CHOLMOD factorises with one BLAS thread: BLAS threads that spin
 # between calls competed with the Numba kernels and doubled a small fracture run's time here
 SINGLE_THREAD_BLAS_BELOW = 200_000
@@ -98,17 +124,15 @@ class CholmodSolver:
         self._cholmod = cholmod
         self._factor: Any = None
         self._mode: str | None = None  # of the analysed factor
-        self._threadpools = ThreadpoolController()  # one library scan; limits are cheap after it
+        self._one_thread = OneBlasThread(ThreadpoolController())
         if mode not in (None, "simplicial", "supernodal"):
             raise InputError(f"cholmod mode must be 'simplicial', 'supernodal' or None (by size), got {mode!r}")
         self.mode = mode
         self.reuse_analysis = reuse_analysis
         self.stats = SolverStats("cholmod")
 
-    def _blas_limit(self, n):
-        if n < SINGLE_THREAD_BLAS_BELOW:
-            return self._threadpools.limit(limits=1, user_api="blas")
-        return contextlib.nullcontext()
+    def _blas_limit(self, n: int) -> contextlib.AbstractContextManager[None]:
+        return self._one_thread if n < SINGLE_THREAD_BLAS_BELOW else contextlib.nullcontext()
 
     direct = True  # solve() after update() solves exactly; without update(), with the last factor
 
@@ -279,7 +303,7 @@ class AMGSolver:
 
         # BLAS on one thread: a small single-level hierarchy does a dense SVD per update, and
         # threaded BLAS under load made a 65-particle run 80x slower (79 s against 1 s)
-        self._threadpools = ThreadpoolController()
+        self._one_thread = OneBlasThread(ThreadpoolController())
         self._matrix = None
         self.stats = SolverStats("amg-cg")
 
@@ -298,7 +322,7 @@ class AMGSolver:
         if self._hierarchy is not None and self.reuse_hierarchy:
             return
         t0 = time.perf_counter()
-        with self._threadpools.limit(limits=1, user_api="blas"):
+        with self._one_thread:
             self._hierarchy = pyamg.smoothed_aggregation_solver(
                 matrix, B=self._near_nullspace, symmetry="symmetric", max_coarse=500
             )
@@ -315,7 +339,7 @@ class AMGSolver:
             return np.zeros_like(rhs)
         preconditioner = self._hierarchy.aspreconditioner(cycle="V")
         atol = self.tolerance * reference_norm if (self.warm_start and reference_norm) else 0.0
-        with self._threadpools.limit(limits=1, user_api="blas"):
+        with self._one_thread:
             x, info = spla.cg(
                 self._matrix,
                 rhs,
