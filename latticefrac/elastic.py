@@ -61,6 +61,40 @@ class Model:
         return self.full_matrix, self.free_free_matrix
 
 
+SORT_NODES_BELOW = 32
+"""``element_nodes`` sorts the element ends when 32 x their number is below the node count."""
+
+
+def changed_elements(ratio: np.ndarray, assembled: np.ndarray) -> np.ndarray:
+    """The elements (k,), ascending, with a Gauss point whose ratio differs between ``ratio``
+    and ``assembled`` (both (m, g); NaN differs from everything): the rows where
+    ``np.any(ratio != assembled, axis=1)``, found from the few differing points rather than by
+    a reduction along the short axis g, which cost more than the comparison itself."""
+    g = ratio.shape[1]
+    points = np.flatnonzero(ratio != assembled)
+    if g == 1 or len(points) == 0:
+        return points
+    rows = points // g
+    return rows[np.concatenate(([True], rows[1:] != rows[:-1]))]
+
+
+def element_nodes(connectivity: np.ndarray, ids: np.ndarray, mark: np.ndarray) -> np.ndarray:
+    """The nodes (ascending, each once) of the elements ``ids`` of ``connectivity`` (m, 2):
+    ``np.unique(connectivity[ids])``. ``mark`` (n,) bool, all False on entry and on return:
+    the nodes are marked there and read back in one pass over the n flags, cheaper than
+    np.unique's hash and sort unless the elements are few against n (then a plain sort)."""
+    ends = connectivity[ids].ravel()
+    if SORT_NODES_BELOW * len(ends) < len(mark):
+        ends = np.sort(ends)
+        first = np.ones(len(ends), dtype=bool)
+        first[1:] = ends[1:] != ends[:-1]
+        return ends[first]
+    mark[ends] = True
+    nodes = np.flatnonzero(mark)
+    mark[nodes] = False
+    return nodes
+
+
 def build_model(problem: Problem, check: bool = True, ties: Sequence[platens.Platen] = ()) -> Model:
     """Geometry, sparsity and free/prescribed split of ``problem``, after ``check_solvable``:
     a model is only built for a problem whose stiffness matrix is regular. ``check=False`` skips

@@ -124,6 +124,7 @@ class CholmodSolver:
         self._cholmod = cholmod
         self._factor: Any = None
         self._mode: str | None = None  # of the analysed factor
+        self._csc: tuple[tuple[np.ndarray, ...], sp.csc_matrix] | None = None  # ``_as_csc``
         self._one_thread = OneBlasThread(ThreadpoolController())
         if mode not in (None, "simplicial", "supernodal"):
             raise InputError(f"cholmod mode must be 'simplicial', 'supernodal' or None (by size), got {mode!r}")
@@ -134,6 +135,20 @@ class CholmodSolver:
     def _blas_limit(self, n: int) -> contextlib.AbstractContextManager[None]:
         return self._one_thread if n < SINGLE_THREAD_BLAS_BELOW else contextlib.nullcontext()
 
+    def _as_csc(self, matrix: sp.csr_matrix) -> sp.csc_matrix:
+        """``matrix``'s CSR arrays read as CSC, the same matrix as it is symmetric. Kept while
+        ``matrix`` holds the same arrays (a run refills one matrix's values in place): scipy's
+        checks of a new CSC matrix cost 0.2 ms a factorisation."""
+        arrays = (matrix.data, matrix.indices, matrix.indptr)
+        held = self._csc
+        if held is not None and held[1].shape == matrix.shape and all(a is b for a, b in zip(held[0], arrays)):
+            return held[1]
+        csc = sp.csc_matrix(arrays, shape=matrix.shape)
+        # kept only if it shares the values, so that refilling them refills it
+        shares = csc.data.shape == matrix.data.shape and np.shares_memory(csc.data, matrix.data)
+        self._csc = (arrays, csc) if shares else None
+        return csc
+
     direct = True  # solve() after update() solves exactly; without update(), with the last factor
 
     @property
@@ -143,8 +158,7 @@ class CholmodSolver:
 
     def update(self, matrix: sp.csr_matrix) -> None:
         """Factorise ``matrix`` (n, n), symmetric positive definite (the analysis is reused)."""
-        # the matrix is symmetric: its CSR arrays read as CSC are the same matrix
-        csc = sp.csc_matrix((matrix.data, matrix.indices, matrix.indptr), shape=matrix.shape)
+        csc = self._as_csc(matrix)
         with warnings.catch_warnings(), self._blas_limit(matrix.shape[0]):
             warnings.simplefilter("error", self._cholmod.CholmodWarning)
             try:

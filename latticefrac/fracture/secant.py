@@ -189,38 +189,6 @@ def make_response(problem: FractureProblem, model: elastic.Model) -> SpringRespo
     return SpringResponse(model)
 
 
-SORT_NODES_BELOW = 32
-"""``element_nodes`` sorts the element ends when 32 x their number is below the node count."""
-
-
-def changed_elements(ratio: np.ndarray, assembled: np.ndarray) -> np.ndarray:
-    """The elements (k,), ascending, with a Gauss point whose ratio differs between ``ratio``
-    and ``assembled`` (both (m, g); NaN differs from everything): the rows where
-    ``np.any(ratio != assembled, axis=1)``, found from the few differing points rather than by
-    a reduction along the short axis g, which cost more than the comparison itself."""
-    g = ratio.shape[1]
-    points = np.flatnonzero(ratio != assembled)
-    if g == 1 or len(points) == 0:
-        return points
-    rows = points // g
-    return rows[np.concatenate(([True], rows[1:] != rows[:-1]))]
-
-
-def element_nodes(connectivity: np.ndarray, ids: np.ndarray, mark: np.ndarray) -> np.ndarray:
-    """The nodes (ascending, each once) of the elements ``ids`` of ``connectivity`` (m, 2):
-    ``np.unique(connectivity[ids])``. ``mark`` (n,) bool, all False on entry and on return:
-    the nodes are marked there and read back in one pass over the n flags, cheaper than
-    np.unique's hash and sort unless the elements are few against n (then a plain sort)."""
-    ends = connectivity[ids].ravel()
-    if SORT_NODES_BELOW * len(ends) < len(mark):
-        ends = np.sort(ends)
-        return ends[np.concatenate(([True], ends[1:] != ends[:-1]))]
-    mark[ends] = True
-    nodes = np.flatnonzero(mark)
-    mark[nodes] = False
-    return nodes
-
-
 class SecantState:
     """The mutable state of one fracture run: committed displacements, openings kappa and
     secant ratios, the assembled secant matrices and the linear solver that keeps their factor.
@@ -259,7 +227,7 @@ class SecantState:
         self.kappa = np.zeros(shape)
         self.ratio = np.ones(shape)
         self.assembled_ratio = np.full(shape, np.nan)
-        self._node_mark = np.zeros(lat.n_nodes, dtype=bool)  # all False between calls of ``element_nodes``
+        self._node_mark = np.zeros(lat.n_nodes, dtype=bool)  # all False between calls of ``elastic.element_nodes``
         self.u = np.zeros(lat.n_dofs)
         self.lam = 0.0
         self.load = 0.0
@@ -312,11 +280,11 @@ class SecantState:
     def _assemble(self, ratio: np.ndarray) -> int:
         """Refill the matrices for ``ratio`` (m, g): only the elements whose ratio changed since
         the last assembly, and only the rows of their nodes. Returns how many elements changed."""
-        changed = changed_elements(ratio, self.assembled_ratio)
+        changed = elastic.changed_elements(ratio, self.assembled_ratio)
         if len(changed) == self.problem.lattice.n_elements or (len(changed) and not self.partial_assembly):
             self.full, self.kff = self.model.assemble(ratio)
         elif len(changed):
-            nodes = element_nodes(self.problem.lattice.elements, changed, self._node_mark)
+            nodes = elastic.element_nodes(self.problem.lattice.elements, changed, self._node_mark)
             self.full, self.kff = self.model.assemble(ratio, element_ids=changed, node_ids=nodes)
         self.assembled_ratio[changed] = ratio[changed]
         return len(changed)

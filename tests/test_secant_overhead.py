@@ -1,0 +1,101 @@
+"""The cheaper bookkeeping of the secant iteration against the naive NumPy it replaced: the
+changed elements, the nodes whose rows are refilled, the BLAS thread limit around each solve
+and the CHOLMOD solver's reuse of its CSC view."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from latticefrac import elastic
+from latticefrac.solvers import OneBlasThread, cholmod_available
+
+
+def _ratios(rng: np.random.Generator, m: int, g: int, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """An assembled ratio (m, g) with repeated values and a new one differing at ``fraction`` of the points."""
+    assembled = rng.choice([1.0, 0.5, 0.25, 1e-6], size=(m, g))
+    ratio = assembled.copy()
+    moved = rng.random((m, g)) < fraction
+    ratio[moved] = rng.choice([1.0, 0.5, 0.3, 1e-6], size=int(moved.sum()))  # some "moves" keep the value
+    return ratio, assembled
+
+
+@pytest.mark.parametrize("g", [1, 2, 3])
+@pytest.mark.parametrize("fraction", [0.0, 0.002, 0.1, 1.0])
+def test_changed_elements_are_those_of_the_any_rule(g, fraction):
+    rng = np.random.default_rng(g * 100 + int(fraction * 1000))
+    for _ in range(5):
+        ratio, assembled = _ratios(rng, 700, g, fraction)
+        expected = np.flatnonzero(np.any(ratio != assembled, axis=1))
+        got = elastic.changed_elements(ratio, assembled)
+        np.testing.assert_array_equal(got, expected)
+        assert got.dtype.kind == "i"
+
+
+def test_changed_elements_before_the_first_assembly_are_all_and_nan_counts_as_changed():
+    ratio = np.ones((40, 2))
+    np.testing.assert_array_equal(elastic.changed_elements(ratio, np.full((40, 2), np.nan)), np.arange(40))
+    assembled = np.ones((40, 2))
+    assembled[7, 1] = np.nan
+    ratio[31, 0] = np.nan  # NaN != NaN as well
+    assembled[31, 0] = np.nan
+    np.testing.assert_array_equal(elastic.changed_elements(ratio, assembled), [7, 31])
+
+
+@pytest.mark.parametrize("n_nodes, count", [(50, 0), (50, 3), (50, 60), (5000, 3), (5000, 400), (5000, 3000)])
+def test_element_nodes_are_np_unique_and_leave_the_marks_clear(n_nodes, count):
+    rng = np.random.default_rng(n_nodes + count)
+    connectivity = rng.integers(0, n_nodes, size=(4000, 2))
+    mark = np.zeros(n_nodes, dtype=bool)
+    for _ in range(3):
+        ids = np.sort(rng.choice(len(connectivity), size=count, replace=False))
+        nodes = elastic.element_nodes(connectivity, ids, mark)
+        np.testing.assert_array_equal(nodes, np.unique(connectivity[ids]))
+        assert not mark.any()
+
+
+def test_one_blas_thread_limits_inside_and_restores_after():
+    from threadpoolctl import ThreadpoolController
+
+    controller = ThreadpoolController()
+    blas = controller.select(user_api="blas")
+    if not blas.lib_controllers:
+        pytest.skip("no BLAS library that threadpoolctl can control")
+    block = OneBlasThread(controller)
+    with controller.limit(limits=2, user_api="blas"):
+        before = [lib.num_threads for lib in blas.lib_controllers]
+        assert all(n == 2 for n in before if n is not None)
+        with block:
+            assert all(lib.num_threads == 1 for lib in blas.lib_controllers if lib.num_threads is not None)
+        assert [lib.num_threads for lib in blas.lib_controllers] == before
+        with pytest.raises(RuntimeError), block:  # restored when the block raises, too
+            raise RuntimeError("inside")
+        assert [lib.num_threads for lib in blas.lib_controllers] == before
+
+
+@pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse's CHOLMOD is not installed")
+def test_cholmod_refactorises_values_refilled_in_place_through_its_kept_csc_view():
+    from latticefrac.solvers import CholmodSolver
+
+    rng = np.random.default_rng(3)
+    a = sp.random(60, 60, density=0.1, random_state=4)
+    matrix = (a @ a.T + 60.0 * sp.eye(60)).tocsr()
+    matrix.sort_indices()  # as the assembled matrices are
+    rhs = rng.standard_normal(60)
+    base = matrix.data.copy()
+    diagonal = matrix.indptr[5] + np.flatnonzero(matrix.indices[matrix.indptr[5] : matrix.indptr[6]] == 5)[0]
+    kept = CholmodSolver()
+    for scale in (1.0, 3.0, 0.5):
+        matrix.data[:] = base * scale  # in place, as a run refills
+        matrix.data[diagonal] += 10.0 * scale  # not a mere rescaling of the last values
+        kept.update(matrix)
+        fresh = CholmodSolver()
+        fresh.update(matrix.copy())
+        np.testing.assert_array_equal(kept.solve(rhs), fresh.solve(rhs))
+    other = matrix.copy()
+    other.data *= 2.0  # new arrays: a new view, not the kept one
+    kept.update(other)
+    fresh = CholmodSolver()
+    fresh.update(other)
+    np.testing.assert_array_equal(kept.solve(rhs), fresh.solve(rhs))
