@@ -328,13 +328,11 @@ class SecantState:
         attempt stops after the first solve if more than that many Gauss points would start to
         crack (converged None), so that the caller can resolve the onset sequence with a
         smaller increment. The openings are ``opening(jump)`` (normal or effective, after
-        ``problem.shear_coupling``), and so are the onsets counted. Returns (converged, u, kappa,
-        jump, iterations), jump (m, g, 2) the jumps the law sees (``response.law_jumps``); on convergence the assembled matrices hold the moduli that go with
-        kappa.
-
-        At fixed moduli the state is linear in lambda: after each solve the constraint picks
-        lambda (``Constraint.load_factor``) and the trial state is scaled to it before the
-        openings are updated. Returns (converged, u, kappa, jump, iterations, lambda).
+        ``problem.shear_coupling``), and so are the onsets counted. At fixed moduli the state is
+        linear in lambda: after each solve the constraint picks lambda (``Constraint.load_factor``)
+        and the trial state is scaled to it before the openings are updated. Returns (converged,
+        u, kappa, jump, iterations, lambda), jump (m, g, 2) the jumps the law sees
+        (``response.law_jumps``); on convergence the assembled matrices hold the moduli of kappa.
         """
         opts = self.problem.options
         free, response = self.free, self.response
