@@ -77,8 +77,8 @@ class OneBlasThread:
     """Context manager: every BLAS library of ``controller`` (a ``threadpoolctl.ThreadpoolController``,
     whose library scan is done once) runs on one thread inside the block, and on its former
     number of threads after it: what ``controller.limit(limits=1, user_api="blas")`` does,
-    without that call's per-entry ``info()`` of every library (90 us per solve, 3 % of a small
-    fracture run). One block at a time (not re-entrant); a library that cannot report its
+    without that call's ``info()`` of every library at each entry (90 us a block, 3 % of a small
+    fracture run when every solve was limited). One block at a time (not re-entrant); a library that cannot report its
     number of threads is left alone."""
 
     def __init__(self, controller: Any) -> None:
@@ -99,7 +99,7 @@ class OneBlasThread:
         self._restore = []
 
 
-# below this many unknowns CHOLMOD factorises with one BLAS thread: BLAS threads that spin
+# below this many unknowns a supernodal CHOLMOD factor works with one BLAS thread: BLAS threads that spin
 # between calls competed with the Numba kernels and doubled a small fracture run's time here
 SINGLE_THREAD_BLAS_BELOW = 200_000
 # below this many unknowns the simplicial factorisation was faster than the supernodal one on
@@ -132,8 +132,14 @@ class CholmodSolver:
         self.reuse_analysis = reuse_analysis
         self.stats = SolverStats("cholmod")
 
-    def _blas_limit(self, n: int) -> contextlib.AbstractContextManager[None]:
-        return self._one_thread if n < SINGLE_THREAD_BLAS_BELOW else contextlib.nullcontext()
+    def _blas_limit(self, n: int, mode: str | None) -> contextlib.AbstractContextManager[None]:
+        # only a supernodal factor calls BLAS: gdb breakpoints on dgemm_, dsyrk_, dtrsm_, dtrsv_,
+        # dgemv_ and dpotrf_ were hit hundreds of times by a supernodal factorisation and solve
+        # here and never by a simplicial one (Debian's CHOLMOD 3, SuiteSparse 5.12), for which
+        # the limit would cost its entry and exit only
+        if mode == "supernodal" and n < SINGLE_THREAD_BLAS_BELOW:
+            return self._one_thread
+        return contextlib.nullcontext()
 
     def _as_csc(self, matrix: sp.csr_matrix) -> sp.csc_matrix:
         """``matrix``'s CSR arrays read as CSC, the same matrix as it is symmetric. Kept while
@@ -159,12 +165,16 @@ class CholmodSolver:
     def update(self, matrix: sp.csr_matrix) -> None:
         """Factorise ``matrix`` (n, n), symmetric positive definite (the analysis is reused)."""
         csc = self._as_csc(matrix)
-        with warnings.catch_warnings(), self._blas_limit(matrix.shape[0]):
+        analyse = self._factor is None or not self.reuse_analysis
+        mode = self._mode
+        if analyse:
+            mode = self.mode or ("simplicial" if matrix.shape[0] < SIMPLICIAL_BELOW else "supernodal")
+        with warnings.catch_warnings(), self._blas_limit(matrix.shape[0], mode):
             warnings.simplefilter("error", self._cholmod.CholmodWarning)
             try:
-                if self._factor is None or not self.reuse_analysis:
+                if analyse:
                     t0 = time.perf_counter()
-                    self._mode = self.mode or ("simplicial" if matrix.shape[0] < SIMPLICIAL_BELOW else "supernodal")
+                    self._mode = mode
                     self._factor = self._cholmod.analyze(csc, mode=self._mode)
                     self.stats.extra["mode"] = self._mode
                     self.stats.analyses += 1
@@ -191,7 +201,7 @@ class CholmodSolver:
         """The solution for ``rhs`` with the last factor (``reference_norm``, the size of the
         whole problem for an iterative solver, does not matter to a direct one)."""
         t0 = time.perf_counter()
-        with self._blas_limit(len(rhs)):
+        with self._blas_limit(len(rhs), self._mode):
             x = self._factor(rhs)
         self.stats.solves += 1
         self.stats.solve_seconds += time.perf_counter() - t0

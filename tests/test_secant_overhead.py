@@ -99,3 +99,28 @@ def test_cholmod_refactorises_values_refilled_in_place_through_its_kept_csc_view
     fresh = CholmodSolver()
     fresh.update(other)
     np.testing.assert_array_equal(kept.solve(rhs), fresh.solve(rhs))
+
+
+@pytest.mark.skipif(not cholmod_available(), reason="scikit-sparse's CHOLMOD is not installed")
+@pytest.mark.parametrize("mode, blocks", [("simplicial", 0), ("supernodal", 2)])
+def test_cholmod_limits_blas_threads_around_a_supernodal_factor_only(mode, blocks):
+    from latticefrac.solvers import CholmodSolver
+
+    class Counting:
+        entered = 0
+
+        def __enter__(self) -> None:
+            Counting.entered += 1
+
+        def __exit__(self, *exc: object) -> None:
+            pass
+
+    a = sp.random(40, 40, density=0.1, random_state=5)
+    matrix = (a @ a.T + 40.0 * sp.eye(40)).tocsr()
+    matrix.sort_indices()
+    solver = CholmodSolver(mode=mode)
+    solver._one_thread = Counting()
+    solver.update(matrix)
+    x = solver.solve(np.ones(40))
+    assert Counting.entered == blocks
+    np.testing.assert_allclose(matrix @ x, np.ones(40), rtol=1e-12)
