@@ -73,7 +73,33 @@ class SolverStats:
         return d
 
 
-# below this many unknowns CHOLMOD factorises with one BLAS thread: BLAS threads that spin
+class OneBlasThread:
+    """Context manager: every BLAS library of ``controller`` (a ``threadpoolctl.ThreadpoolController``,
+    whose library scan is done once) runs on one thread inside the block, and on its former
+    number of threads after it: what ``controller.limit(limits=1, user_api="blas")`` does,
+    without that call's ``info()`` of every library at each entry (90 us a block, 3 % of a small
+    fracture run when every solve was limited). One block at a time (not re-entrant); a library that cannot report its
+    number of threads is left alone."""
+
+    def __init__(self, controller: Any) -> None:
+        self._libraries = controller.select(user_api="blas").lib_controllers
+        self._restore: list[tuple[Any, int]] = []
+
+    def __enter__(self) -> None:
+        self._restore = []
+        for library in self._libraries:
+            threads = library.num_threads
+            if threads is not None and threads != 1:
+                library.set_num_threads(1)
+                self._restore.append((library, threads))
+
+    def __exit__(self, *exc: object) -> None:
+        for library, threads in self._restore:
+            library.set_num_threads(threads)
+        self._restore = []
+
+
+# below this many unknowns a supernodal CHOLMOD factor works with one BLAS thread: BLAS threads that spin
 # between calls competed with the Numba kernels and doubled a small fracture run's time here
 SINGLE_THREAD_BLAS_BELOW = 200_000
 # below this many unknowns the simplicial factorisation was faster than the supernodal one on
@@ -98,17 +124,36 @@ class CholmodSolver:
         self._cholmod = cholmod
         self._factor: Any = None
         self._mode: str | None = None  # of the analysed factor
-        self._threadpools = ThreadpoolController()  # one library scan; limits are cheap after it
+        self._csc: tuple[tuple[np.ndarray, ...], sp.csc_matrix] | None = None  # ``_as_csc``
+        self._one_thread = OneBlasThread(ThreadpoolController())
         if mode not in (None, "simplicial", "supernodal"):
             raise InputError(f"cholmod mode must be 'simplicial', 'supernodal' or None (by size), got {mode!r}")
         self.mode = mode
         self.reuse_analysis = reuse_analysis
         self.stats = SolverStats("cholmod")
 
-    def _blas_limit(self, n):
-        if n < SINGLE_THREAD_BLAS_BELOW:
-            return self._threadpools.limit(limits=1, user_api="blas")
+    def _blas_limit(self, n: int, mode: str | None) -> contextlib.AbstractContextManager[None]:
+        # only a supernodal factor calls BLAS: gdb breakpoints on dgemm_, dsyrk_, dtrsm_, dtrsv_,
+        # dgemv_ and dpotrf_ were hit hundreds of times by a supernodal factorisation and solve
+        # here and never by a simplicial one (Debian's CHOLMOD 3, SuiteSparse 5.12), for which
+        # the limit would cost its entry and exit only
+        if mode == "supernodal" and n < SINGLE_THREAD_BLAS_BELOW:
+            return self._one_thread
         return contextlib.nullcontext()
+
+    def _as_csc(self, matrix: sp.csr_matrix) -> sp.csc_matrix:
+        """``matrix``'s CSR arrays read as CSC, the same matrix as it is symmetric. Kept while
+        ``matrix`` holds the same arrays (a run refills one matrix's values in place): scipy's
+        checks of a new CSC matrix cost 0.2 ms a factorisation."""
+        arrays = (matrix.data, matrix.indices, matrix.indptr)
+        held = self._csc
+        if held is not None and held[1].shape == matrix.shape and all(a is b for a, b in zip(held[0], arrays)):
+            return held[1]
+        csc = sp.csc_matrix(arrays, shape=matrix.shape)
+        # kept only if it shares the values, so that refilling them refills it
+        shares = csc.data.shape == matrix.data.shape and np.shares_memory(csc.data, matrix.data)
+        self._csc = (arrays, csc) if shares else None
+        return csc
 
     direct = True  # solve() after update() solves exactly; without update(), with the last factor
 
@@ -119,14 +164,17 @@ class CholmodSolver:
 
     def update(self, matrix: sp.csr_matrix) -> None:
         """Factorise ``matrix`` (n, n), symmetric positive definite (the analysis is reused)."""
-        # the matrix is symmetric: its CSR arrays read as CSC are the same matrix
-        csc = sp.csc_matrix((matrix.data, matrix.indices, matrix.indptr), shape=matrix.shape)
-        with warnings.catch_warnings(), self._blas_limit(matrix.shape[0]):
+        csc = self._as_csc(matrix)
+        analyse = self._factor is None or not self.reuse_analysis
+        mode = self._mode
+        if analyse:
+            mode = self.mode or ("simplicial" if matrix.shape[0] < SIMPLICIAL_BELOW else "supernodal")
+        with warnings.catch_warnings(), self._blas_limit(matrix.shape[0], mode):
             warnings.simplefilter("error", self._cholmod.CholmodWarning)
             try:
-                if self._factor is None or not self.reuse_analysis:
+                if analyse:
                     t0 = time.perf_counter()
-                    self._mode = self.mode or ("simplicial" if matrix.shape[0] < SIMPLICIAL_BELOW else "supernodal")
+                    self._mode = mode
                     self._factor = self._cholmod.analyze(csc, mode=self._mode)
                     self.stats.extra["mode"] = self._mode
                     self.stats.analyses += 1
@@ -153,7 +201,7 @@ class CholmodSolver:
         """The solution for ``rhs`` with the last factor (``reference_norm``, the size of the
         whole problem for an iterative solver, does not matter to a direct one)."""
         t0 = time.perf_counter()
-        with self._blas_limit(len(rhs)):
+        with self._blas_limit(len(rhs), self._mode):
             x = self._factor(rhs)
         self.stats.solves += 1
         self.stats.solve_seconds += time.perf_counter() - t0
@@ -279,7 +327,7 @@ class AMGSolver:
 
         # BLAS on one thread: a small single-level hierarchy does a dense SVD per update, and
         # threaded BLAS under load made a 65-particle run 80x slower (79 s against 1 s)
-        self._threadpools = ThreadpoolController()
+        self._one_thread = OneBlasThread(ThreadpoolController())
         self._matrix = None
         self.stats = SolverStats("amg-cg")
 
@@ -298,7 +346,7 @@ class AMGSolver:
         if self._hierarchy is not None and self.reuse_hierarchy:
             return
         t0 = time.perf_counter()
-        with self._threadpools.limit(limits=1, user_api="blas"):
+        with self._one_thread:
             self._hierarchy = pyamg.smoothed_aggregation_solver(
                 matrix, B=self._near_nullspace, symmetry="symmetric", max_coarse=500
             )
@@ -315,7 +363,7 @@ class AMGSolver:
             return np.zeros_like(rhs)
         preconditioner = self._hierarchy.aspreconditioner(cycle="V")
         atol = self.tolerance * reference_norm if (self.warm_start and reference_norm) else 0.0
-        with self._threadpools.limit(limits=1, user_api="blas"):
+        with self._one_thread:
             x, info = spla.cg(
                 self._matrix,
                 rhs,

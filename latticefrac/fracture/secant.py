@@ -227,6 +227,7 @@ class SecantState:
         self.kappa = np.zeros(shape)
         self.ratio = np.ones(shape)
         self.assembled_ratio = np.full(shape, np.nan)
+        self._node_mark = np.zeros(lat.n_nodes, dtype=bool)  # all False between calls of ``elastic.element_nodes``
         self.u = np.zeros(lat.n_dofs)
         self.lam = 0.0
         self.load = 0.0
@@ -277,13 +278,13 @@ class SecantState:
         )
 
     def _assemble(self, ratio: np.ndarray) -> int:
-        """Refill the matrices for ``ratio``: only the elements whose ratio changed since the
-        last assembly, and only the rows of their nodes."""
-        changed = np.flatnonzero(np.any(ratio != self.assembled_ratio, axis=1))
+        """Refill the matrices for ``ratio`` (m, g): only the elements whose ratio changed since
+        the last assembly, and only the rows of their nodes. Returns how many elements changed."""
+        changed = elastic.changed_elements(ratio, self.assembled_ratio)
         if len(changed) == self.problem.lattice.n_elements or (len(changed) and not self.partial_assembly):
             self.full, self.kff = self.model.assemble(ratio)
         elif len(changed):
-            nodes = np.unique(self.problem.lattice.elements[changed])
+            nodes = elastic.element_nodes(self.problem.lattice.elements, changed, self._node_mark)
             self.full, self.kff = self.model.assemble(ratio, element_ids=changed, node_ids=nodes)
         self.assembled_ratio[changed] = ratio[changed]
         return len(changed)
@@ -327,13 +328,11 @@ class SecantState:
         attempt stops after the first solve if more than that many Gauss points would start to
         crack (converged None), so that the caller can resolve the onset sequence with a
         smaller increment. The openings are ``opening(jump)`` (normal or effective, after
-        ``problem.shear_coupling``), and so are the onsets counted. Returns (converged, u, kappa,
-        jump, iterations), jump (m, g, 2) the jumps the law sees (``response.law_jumps``); on convergence the assembled matrices hold the moduli that go with
-        kappa.
-
-        At fixed moduli the state is linear in lambda: after each solve the constraint picks
-        lambda (``Constraint.load_factor``) and the trial state is scaled to it before the
-        openings are updated. Returns (converged, u, kappa, jump, iterations, lambda).
+        ``problem.shear_coupling``), and so are the onsets counted. At fixed moduli the state is
+        linear in lambda: after each solve the constraint picks lambda (``Constraint.load_factor``)
+        and the trial state is scaled to it before the openings are updated. Returns (converged,
+        u, kappa, jump, iterations, lambda), jump (m, g, 2) the jumps the law sees
+        (``response.law_jumps``); on convergence the assembled matrices hold the moduli of kappa.
         """
         opts = self.problem.options
         free, response = self.free, self.response
