@@ -64,7 +64,8 @@ def run_seed(a, seed) -> dict:
         generated["seconds"] = time.perf_counter() - t0
         return problem
 
-    rec = common.attempt(build, solver=p.solver, keep_steps=True, control=a.control)
+    options = {"teeth": a.teeth} if a.control == "events" else {}
+    rec = common.attempt(build, solver=p.solver, keep_steps=True, control=a.control, **options)
     steps = rec.pop("_steps", [])
     rec["seed"] = seed
     rec["generate_seconds"] = generated.get("seconds")
@@ -80,6 +81,7 @@ def run_seed(a, seed) -> dict:
         rec["worst_step_load_over_peak"] = float(steps[rec["worst_step"]].load / rec["peak_load"])
         rec["iterations_in_top5_steps_share"] = float(np.sort(its)[-5:].sum() / max(its.sum(), 1))
         rec["steps_over_1000_iterations"] = int((its > 1000).sum())
+        rec["rescued_steps"] = sum(bool(s.converged and "monotone" in s.message) for s in steps)
         rec["largest_load_drop_over_peak"] = float(
             max(0.0, -np.diff([0.0] + [s.load for s in steps]).max()) / rec["peak_load"]
         )
@@ -105,7 +107,10 @@ def tables(result, command) -> str:
         f"Panel {cfg['width']} x {cfg['height']} mm, notches {cfg['notch_depth']} x {cfg['notch_width']} mm, "
         f"min_distance {cfg['min_distance']} mm, up to {cfg['steps']} steps to {cfg['final_displacement']} mm, "
         f"stop below {cfg['stop_fraction']} of the peak, solver {cfg['solver']}; E_n 25000, E_s 20000 MPa, "
-        f"f_n 1 MPa, G_f 0.003 N/mm, exponential law. Wall time {result['wall_seconds']:.0f} s.",
+        f"f_n 1 MPa, G_f 0.003 N/mm, exponential law; control {cfg.get('control', 'displacement')}"
+        + (f" ({cfg.get('teeth')} teeth)" if cfg.get("control") == "events" else "")
+        + f". Wall time {result['wall_seconds']:.0f} s; over all runs {s['total_iterations']} secant iterations, "
+        f"{s['total_factorisations']} factorisations, {s['with_rescued_steps']} runs with monotone-rescued steps.",
         "",
         "### Health",
         "",
@@ -278,7 +283,8 @@ def main():
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--stop-fraction", type=float, default=0.02)
     ap.add_argument("--solver", default="auto")
-    ap.add_argument("--control", default="displacement", help="displacement, dissipation, cmod or events")
+    ap.add_argument("--control", default="displacement", help="displacement, dissipation or events")
+    ap.add_argument("--teeth", type=int, default=100, help="control events: saw-tooth teeth per Gauss point")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time (separate processes, 1 Numba thread each)")
     ap.add_argument("--out", default="realisations.json")
     ap.add_argument("--no-readme", action="store_true")
@@ -340,6 +346,9 @@ def main():
         "with_lattice_notes": sum(bool(r.get("lattice_notes")) for r in runs),
         "energy_balance_over_5pct": sum(abs(r.get("max_energy_balance_error", 0)) > 0.05 for r in runs),
         "with_step_over_1000_iterations": sum(bool(r.get("steps_over_1000_iterations")) for r in runs),
+        "with_rescued_steps": sum(bool(r.get("rescued_steps")) for r in runs),
+        "total_iterations": int(sum(r.get("total_iterations", 0) for r in runs)),
+        "total_factorisations": int(sum(r.get("total_factorisations", 0) for r in runs)),
         "spread": {label: stats([r.get(key) for r in runs]) for label, key in spread_keys},
     }
     result = {
@@ -355,11 +364,17 @@ def main():
         ".venv/bin/python benchmarks/stress/realisations.py"
         + ("" if a.seeds == "0-49" else f" --seeds {a.seeds}")
         + (f" --jobs {a.jobs}" if a.jobs > 1 else "")
+        + ("" if a.control == "displacement" else f" --control {a.control}")
+        + (f" --teeth {a.teeth}" if a.control == "events" else "")
     )
     section = tables(result, command)
     print(section)
     if not a.no_readme:
-        common.write_readme_section("realisations", "Random realisations (`realisations.py`)", section)
+        if a.control == "displacement":
+            common.write_readme_section("realisations", "Random realisations (`realisations.py`)", section)
+        else:
+            title = f"Random realisations under control={a.control} (`realisations.py --control {a.control}`)"
+            common.write_readme_section(f"realisations-{a.control}", title, section)
     common.log(f"wrote {path}")
     hard = summary["bugs"] + summary["with_nan"] + summary["unreported"]
     if hard:
