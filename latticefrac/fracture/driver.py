@@ -85,9 +85,13 @@ def advance(
     opts = state.problem.options
     start = state.control_value
     level, substeps, iterations, onset_cuts, rescued = 0, 0, 0, 0, 0
+    failed: float | None = None  # the target of the last attempt that failed from the committed state
     while state.control_value != target:
         increment = (target - start) / 2**level
         nxt = _next_target(state.control_value, increment, target)
+        if failed is not None and (nxt - failed) * increment >= 0 and level < opts.max_cuts + onset_cuts:
+            level += 1  # that attempt failed already from here (increments count from the step's start)
+            continue
         constraint = controlled.constraint(nxt)
         try:
             limit = opts.max_new_cracks if onset_cuts < opts.max_onset_cuts else 0
@@ -111,9 +115,9 @@ def advance(
         if ok:
             state.commit(lam, u, kappa, jump, nxt)
             substeps += 1
-            level = max(level - 1, 0)
+            level, failed = max(level - 1, 0), None
         elif level < opts.max_cuts + onset_cuts:
-            level += 1
+            level, failed = level + 1, nxt
         else:
             stalled = f" (or stalled for {opts.stagnation_window})" if opts.stagnation_window else ""
             unit = controlled.unit
