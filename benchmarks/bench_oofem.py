@@ -1,11 +1,14 @@
 """OOFEM against latticefrac, side by side in one run, on the same lattices and load steps.
 
     .venv/bin/python benchmarks/bench_oofem.py [--sizes 2,1,0.5] [--repeat 3] [--fracture-repeat 2]
-        [--rtolf 1e-3] [--maxiter 300] [--no-fracture] [--fracture-param KEY=VALUE ...]
-        [--wait-idle SECONDS] [--keep DIR] [--json PATH] [--no-readme]
+        [--deck default|matched|both] [--rtolf 1e-3] [--matched-rtolf 1.4e-4] [--matched-manrmsteps 5]
+        [--maxiter 300] [--controls displacement,dissipation[,events]] [--reference-tolerance 1e-6]
+        [--no-fracture] [--fracture-param KEY=VALUE ...] [--wait-idle SECONDS] [--keep DIR]
+        [--json PATH] [--no-readme]
 
-The default run takes about 8 minutes on a busy 2-core machine: the elastic part about 1 minute
-(OOFEM's 0.5 mm solve most of it), each fracture repeat about 3.5 minutes (OOFEM 2.5, latticefrac 1).
+On a busy 2-core machine the elastic part takes about 1 minute (OOFEM's 0.5 mm solve most of
+it); each fracture repeat about 4 minutes for OOFEM's default deck, 7 for the matched one and 1
+for latticefrac's controls, and latticefrac's reference run once about 1 more.
 
 (1) Elastic solve of a 100 x 100 mm Voronoi lattice (``voronoi_lattice(rectangle(100, 100), d,
 seed=1)``, d = --sizes in mm), E_n 30 GPa, E_s 9 GPa, 2 Gauss points, bottom fixed in u and v,
@@ -22,25 +25,41 @@ per component (u, v, theta): max |u_OOFEM - u_ours| / max |u_ours|.
 (2) The 100 mm direct-tension fracture run of the OOFEM comparison: latticefrac's
 ``scenes.fracture.DirectTensionParams`` (100 x 100 mm, min_distance 2, E_n 30 GPa, E_s 9 GPa,
 f_t 3 MPa, exponential softening G_f 0.0495 N/mm, 100 steps to 0.1 mm, bottom fixed in u and v,
-top moved in v and held in u), run by ``latticefrac.fracture.run(problem, solver="cholmod")``,
-and an OOFEM deck of the same nodes, elements and supports: ``latticedamage`` (``stype 3``
-exponential, ``wf = G_f / f_t``, ``e0 = f_t / E_n``, ``a1 = E_s / E_n``, ``a2 = 1``; ``coh`` and
-``ec`` left at their defaults 2 and 10), ``NonLinearStatic nsteps N+1 controlmode 1 stiffmode 1
-manrmsteps 1 rtolf .. maxiter ..`` (secant matrix rebuilt every iteration, direct displacement
-control; step 1 is at t = 0 with zero load) and a ``PiecewiseLinFunction`` through (k, target_k)
-for the top displacement. OOFEM runs in a child process (an OOFEM_ERROR ends the process) that
-steps the problem through the Python API and, after each step, sums the v components of the
-element internal forces at the top nodes (rotated from the member frame; only the elements that
-touch the top edge are read, timed apart). Its stdout (the NRSolver log) goes to a file: a step
-counts as converged when it stopped before maxiter or its last force errors are all below
-rtolf ("Equilibrium reached" is printed in both cases).
+top moved in v and held in u), run by ``latticefrac.fracture.execute(problem, "cholmod",
+control=C)`` for each C of --controls (its options ``DirectTensionParams(control=C).control_options()``:
+"events" at the scene's 100 teeth; it takes long at this size), and an OOFEM deck of the same
+nodes, elements and supports: ``latticedamage`` (``stype 3`` exponential, ``wf = G_f / f_t``,
+``e0 = f_t / E_n``, ``a1 = E_s / E_n``, ``a2 = 1``; ``coh`` and ``ec`` left at their defaults 2 and
+10), ``NonLinearStatic nsteps N+1 controlmode 1 stiffmode 1 manrmsteps K rtolf R maxiter ..``
+(secant matrix, rebuilt every K-th iteration; direct displacement control; step 1 is at t = 0
+with zero load) and a ``PiecewiseLinFunction`` through (k, target_k) for the top displacement.
+Two decks (--deck): "default" R = --rtolf (1e-3, OOFEM's default), K = 1; "matched" R =
+--matched-rtolf (1.4e-4), K = --matched-manrmsteps (5), tight enough that every converged OOFEM
+step also meets latticefrac's criterion (below).
+
+The convergence criteria. latticefrac: |r_free| <= 1e-3 |f_prescribed|, the 2-norm of the
+out-of-balance force at the free dofs over the 2-norm of the forces at the prescribed dofs
+(fixed and loaded), with the secant moduli updated from the latest openings. OOFEM (NRSolver):
+per dof group g (u, v, rotation), sqrt(sum_free,g r^2 / (|R_g|^2 + sum_e |f_e,g|^2)) <= rtolf,
+R the external load (zero here) and f_e the element internal-force vectors (global frame), an
+element-by-element norm over the whole lattice, several times the reactions' norm: at rtolf
+1e-3 our measure of OOFEM's state is about 5-7 times OOFEM's own. OOFEM runs in a child process
+(an OOFEM_ERROR ends the process) that steps the problem through the Python API and after each
+step reads every element's internal-force vector (rotated from the member frame; timed apart):
+the load is their sum at the loaded dofs, and both measures are evaluated on OOFEM's converged
+state (OOFEM's own reproduces the last errors of its log). Its stdout (the NRSolver log) goes
+to a file: a step counts as converged when it stopped before maxiter or its last force errors
+are all below rtolf ("Equilibrium reached" is printed in both cases).
+
+The curves of latticefrac's controls are compared with a reference: latticefrac under
+displacement control at residual_tolerance --reference-tolerance (1e-6), the same steps, run
+once after the timed runs: max |F - F_ref(u)| / max F_ref with F_ref interpolated linearly at
+each run's displacements u (``against_reference``).
 
 The two damage models differ (OOFEM: one scalar damage per element from an elliptic
 normal/shear criterion evaluated at one point, its exponential law on the inelastic opening;
-latticefrac: per Gauss point, tension only, eqs. 22-23 on the total opening), and so do the
-convergence tests (OOFEM: force error per dof group relative to the external and element force
-norms; latticefrac: out-of-balance force at the free dofs relative to the force at the
-prescribed ones), so the fracture curves agree only approximately.
+latticefrac: per Gauss point, tension only, eqs. 22-23 on the total opening), so OOFEM's and
+latticefrac's fracture curves agree only approximately.
 
 Nothing is written into the repository except the section of benchmarks/README.md between the
 bench_oofem markers (unless --no-readme); decks and logs go to a temporary folder (--keep DIR to
@@ -62,7 +81,9 @@ import sys
 import tempfile
 import time
 import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from _common import (
@@ -95,7 +116,7 @@ DOF_U, DOF_V, DOF_W = peer_oofem.DOF_IDS
 
 
 @contextlib.contextmanager
-def contention(record):
+def contention(record: dict[str, Any]) -> Iterator[None]:
     """record gets the load averages before and after the block and the CPU that other
     processes used meanwhile (cores, averaged over the block's wall time)."""
     record["load_before"] = load_average()
@@ -113,7 +134,7 @@ _libc = ctypes.CDLL(None)
 
 
 @contextlib.contextmanager
-def stdout_to(path):
+def stdout_to(path: Path | str) -> Iterator[None]:
     """Send file descriptor 1 (OOFEM writes its log there from C++) to ``path``."""
     sys.stdout.flush()
     _libc.fflush(None)
@@ -132,13 +153,14 @@ def stdout_to(path):
 # --------------------------------------------------------------------------- elastic part
 
 
-def elastic_problem(spacing):
+def elastic_problem(spacing: float) -> Any:
+    """The elastic ``Problem`` on the 100 mm square Voronoi lattice at min_distance ``spacing`` (mm)."""
     from latticefrac import generate
 
     return elastic_problem_from(generate.voronoi_lattice(generate.rectangle(SIDE, SIDE), spacing, seed=1))
 
 
-def elastic_problem_from(lat):
+def elastic_problem_from(lat: Any) -> Any:
     """Bottom fixed in u and v, top moved TOP_DISPLACEMENT in v; 2 Gauss points."""
     from latticefrac.constraints import prescribe
     from latticefrac.problem import ElasticMaterial, Problem
@@ -148,7 +170,8 @@ def elastic_problem_from(lat):
     return Problem(lat, ElasticMaterial(E_N, E_S), gauss_points=2, supports=sup, loaded=3 * top + 1)
 
 
-def oofem_read(deck):
+def oofem_read(deck: Path | str) -> Any:
+    """OOFEM's EngngModel of ``deck``: read, instantiated, checked and initialised."""
     import oofem
 
     reader = oofem.OOFEMTXTDataReader(str(deck))
@@ -158,7 +181,8 @@ def oofem_read(deck):
     return model
 
 
-def oofem_displacements(model, n):
+def oofem_displacements(model: Any, n: int) -> np.ndarray:
+    """(3n,) displacements (u, v, theta per node; mm, rad) of OOFEM's current step."""
     import oofem
 
     domain, step = model.giveDomain(1), model.giveCurrentStep()
@@ -171,7 +195,7 @@ def oofem_displacements(model, n):
     return u
 
 
-def oofem_elastic_once(problem, workdir, name):
+def oofem_elastic_once(problem: Any, workdir: Path | str, name: str) -> tuple[float, float, float, np.ndarray, int]:
     """(deck seconds, read seconds, solve seconds, displacements, equations)."""
     import oofem
 
@@ -192,7 +216,8 @@ def oofem_elastic_once(problem, workdir, name):
     return t_deck, t_read, t_solve, u, neq
 
 
-def ours_elastic_once(problem, solver):
+def ours_elastic_once(problem: Any, solver: str) -> tuple[float, Any]:
+    """(seconds, result) of ``elastic.solve(problem, solver, stresses=False)``."""
     from latticefrac import elastic
 
     t0 = time.perf_counter()
@@ -200,12 +225,12 @@ def ours_elastic_once(problem, solver):
     return time.perf_counter() - t0, res
 
 
-def max_rel(a, b):
+def max_rel(a: np.ndarray, b: np.ndarray) -> float:
     """max over u, v, theta of max |a_k - b_k| / max |b_k|."""
     return max(float(np.abs(a[k::3] - b[k::3]).max() / np.abs(b[k::3]).max()) for k in range(3))
 
 
-def warm_up():
+def warm_up() -> dict[str, float]:
     """First calls in this process on tiny problems (Numba cache load, or compile when the cache
     is empty; CHOLMOD and SuperLU set-up): seconds per phase."""
     out = {}
@@ -231,14 +256,15 @@ def warm_up():
     return out
 
 
-def bench_elastic(spacing, repeat, workdir):
-    rec = {"spacing": spacing}
+def bench_elastic(spacing: float, repeat: int, workdir: Path) -> dict[str, Any]:
+    """``repeat`` elastic solves at min_distance ``spacing`` (mm): OOFEM, CHOLMOD and SuperLU in turn."""
+    rec: dict[str, Any] = {"spacing": spacing}
     t0 = time.perf_counter()
     problem = elastic_problem(spacing)
     rec["generate_seconds"] = time.perf_counter() - t0
     lat = problem.lattice
     rec.update(nodes=lat.n_nodes, elements=lat.n_elements, free_dofs=lat.n_dofs - len(problem.supports.dofs))
-    times = {k: [] for k in ("oofem_deck", "oofem_read", "oofem_solve", "cholmod", "superlu")}
+    times: dict[str, list[float]] = {k: [] for k in ("oofem_deck", "oofem_read", "oofem_solve", "cholmod", "superlu")}
     with contention(rec):
         for r in range(repeat):
             td, tr, ts, u_oofem, neq = oofem_elastic_once(problem, workdir, f"elastic_{spacing:g}mm")
@@ -265,29 +291,52 @@ def bench_elastic(spacing, repeat, workdir):
 # -------------------------------------------------------------------------- fracture part
 
 
-def fracture_problem(overrides):
+OUR_TOLERANCE = 1e-3  # latticefrac's residual_tolerance in the timed runs (DirectTensionParams' default)
+CONTROLS = ("displacement", "dissipation", "events")  # fracture.execute(..., control=...) this scene runs
+
+
+def deck_settings(a: argparse.Namespace) -> dict[str, tuple[float, int]]:
+    """name -> (rtolf, manrmsteps) of the OOFEM decks that --deck asks for."""
+    decks = {"default": (a.rtolf, 1), "matched": (a.matched_rtolf, a.matched_manrmsteps)}
+    if a.deck == "both":
+        return decks
+    return {a.deck: decks[a.deck]}
+
+
+def fracture_params(overrides: dict[str, str], **more: object) -> Any:
+    """``DirectTensionParams`` from the --fracture-param overrides and ``more`` (strings, as on the CLI)."""
     from latticefrac.params import resolve
     from latticefrac.scenes import fracture as F
 
-    p = resolve(F.DirectTensionParams, overrides)
+    return resolve(F.DirectTensionParams, {**overrides, **{k: str(v) for k, v in more.items()}})
+
+
+def fracture_problem(overrides: dict[str, str], **more: object) -> tuple[Any, Any]:
+    """(``DirectTensionParams``, its ``FractureProblem``) from the overrides and ``more``."""
+    from latticefrac.scenes import fracture as F
+
+    p = fracture_params(overrides, **more)
     return p, F.panel_problem(p)
 
 
-def fracture_deck_text(problem, out_path, rtolf, maxiter):
-    """OOFEM deck of a latticefrac FractureProblem: same nodes, elements, supports and targets."""
+def fracture_deck_text(problem: Any, out_path: Path | str, rtolf: float, maxiter: int, manrmsteps: int = 1) -> str:
+    """OOFEM deck of a latticefrac FractureProblem: same nodes, elements, supports and targets.
+    ``manrmsteps`` k > 0: NRSolver rebuilds the (secant, stiffmode 1) matrix every k-th iteration."""
     num = peer_oofem._num
     lat, mat, law = problem.lattice, problem.material, problem.law
     if problem.gauss_points != 2 or problem.strength_factor is not None or problem.load_pattern is not None:
         raise ValueError("the OOFEM deck covers 2 Gauss points, uniform strength and a unit load pattern only")
     if type(law).__name__ != "ExponentialSoftening":
         raise ValueError(f"the OOFEM deck maps exponential softening only, not {type(law).__name__}")
+    if int(manrmsteps) < 1:
+        raise ValueError(f"manrmsteps must be >= 1 (0 would freeze the first matrix of each step), got {manrmsteps}")
     e_n, e_s = float(mat.normal_modulus), float(mat.shear_modulus)
     f_t, g_f = float(law.tensile_strength), float(law.fracture_energy)
     targets = np.asarray(problem.targets, dtype=float)
     nsteps = len(targets) + 1  # step 1 is at t = 0 with zero load
     n, m = lat.n_nodes, lat.n_elements
 
-    fixed = {}  # component -> node ids, all held at zero
+    fixed: dict[int, list[int]] = {}  # component -> node ids, all held at zero
     for dof in problem.fixed.dofs.tolist():
         fixed.setdefault(dof % 3, []).append(dof // 3)
     loaded = np.asarray(problem.loaded_dofs)
@@ -299,7 +348,7 @@ def fracture_deck_text(problem, out_path, rtolf, maxiter):
         str(out_path),
         "latticefrac direct tension against OOFEM latticedamage",
         f"NonLinearStatic nsteps {nsteps} nmodules 0 profileopt 1 controlmode 1 stiffmode 1 deltat 1. "
-        f"rtolf {num(rtolf)} maxiter {int(maxiter)} manrmsteps 1 lstype 0 smtype 0",
+        f"rtolf {num(rtolf)} maxiter {int(maxiter)} manrmsteps {int(manrmsteps)} lstype 0 smtype 0",
         "domain 2dLattice",
         "OutputManager",
         f"ndofman {n} nelem {m} ncrosssect 1 nmat 1 nbc {len(sets)} nic 0 nltf 2 nset {len(sets)}",
@@ -335,11 +384,11 @@ def fracture_deck_text(problem, out_path, rtolf, maxiter):
     return "\n".join(lines) + "\n"
 
 
-def parse_nrsolver_log(text, rtolf, maxiter):
+def parse_nrsolver_log(text: str, rtolf: float, maxiter: int) -> list[dict[str, Any]]:
     """Per solution step (in order): iterations, last force errors, converged. A step counts as
     converged when it stopped before maxiter, or at maxiter with every force error <= rtolf."""
-    steps = []
-    current = None
+    steps: list[dict[str, Any]] = []
+    current: dict[str, Any] | None = None
     for line in text.splitlines():
         s = line.strip()
         if s.startswith("Solving") and "step number" in s:
@@ -350,35 +399,74 @@ def parse_nrsolver_log(text, rtolf, maxiter):
                 current["errors"] = [float(x.lstrip("*")) for x in parts[2:] if x.lstrip("*")[:1].isdigit()]
         elif s.startswith("Equilibrium reached") and current is not None:
             its = int(s.split(" in ")[-1].split()[0])
-            errs = current["errors"] or []
+            errs: list[float] = current["errors"] or []
             converged = its < maxiter or (bool(errs) and max(errs) <= rtolf)
             steps.append({"iterations": its, "last_errors": errs, "converged": converged})
             current = None
     return steps
 
 
-def oofem_fracture_child(deck, arrays, result_path):
-    """Run in a child process with stdout sent to the log: step the deck, read the load."""
+def oofem_element_forces(oofem: Any, domain: Any, step: Any, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Internal-force vectors of every element in the global frame, (m, 6): (f_u, f_v, m) at
+    node 1 then node 2, N and N mm, rotated from OOFEM's member frame (x from node 1 to 2)."""
+    total = oofem.ValueModeType.VM_Total
+    local = np.empty((len(c), 6))
+    for e in range(len(c)):
+        f = oofem.FloatArray()
+        domain.giveElement(e + 1).giveCharacteristicVector(f, oofem.CharType.InternalForcesVector, total, step)
+        local[e] = list(f)
+    out = np.empty_like(local)
+    for a in (0, 3):
+        out[:, a] = c * local[:, a] - s * local[:, a + 1]
+        out[:, a + 1] = s * local[:, a] + c * local[:, a + 1]
+        out[:, a + 2] = local[:, a + 2]
+    return out
+
+
+def force_measures(
+    element_forces: np.ndarray, element_dofs: np.ndarray, prescribed: tuple[np.ndarray, np.ndarray], n_dofs: int
+) -> tuple[float, float, list[float]]:
+    """From the element internal forces (m, 6) at a state with no external forces: the load (sum
+    at ``prescribed[1]``, the loaded dofs), our convergence measure |r_free| / |f_prescribed|
+    (2-norms; prescribed = fixed and loaded dofs) and OOFEM's per dof group (u, v, theta)
+    sqrt(sum_free r_g^2 / sum_elements |f_e,g|^2), the element-by-element norm NRSolver uses."""
+    fixed, loaded = prescribed
+    internal = np.zeros(n_dofs)
+    np.add.at(internal, element_dofs.ravel(), element_forces.ravel())
+    held = np.zeros(n_dofs, dtype=bool)
+    held[fixed] = held[loaded] = True
+    scale = np.linalg.norm(internal[held])
+    ours = float(np.linalg.norm(internal[~held]) / scale) if scale > 0 else 0.0
+    comp = np.arange(n_dofs) % 3
+    groups = []
+    for k in range(3):
+        ebe = float((element_forces[:, [k, k + 3]] ** 2).sum())
+        r2 = float((internal[~held & (comp == k)] ** 2).sum())
+        groups.append(float(np.sqrt(r2 / ebe)) if ebe > 0 else float(np.sqrt(r2)))
+    return float(internal[loaded].sum()), ours, groups
+
+
+def oofem_fracture_child(deck: str, arrays: str, result_path: str) -> None:
+    """Run in a child process with stdout sent to the log: step the deck; after each step read
+    every element's internal forces (timed apart) for the load and both convergence measures."""
     import oofem
 
     a = np.load(arrays)
     nodes, elements, top = a["nodes"], a["elements"], a["top"]
-    res = {}
+    prescribed = (a["fixed"], a["loaded"])
+    res: dict[str, Any] = {}
     t0 = time.perf_counter()
     model = oofem_read(deck)
     res["read_seconds"] = time.perf_counter() - t0
     domain = model.giveDomain(1)
     total = oofem.ValueModeType.VM_Total
-    on_top = np.zeros(len(nodes), dtype=bool)
-    on_top[top] = True
-    touch = np.flatnonzero(on_top[elements].any(axis=1))
-    d = nodes[elements[touch, 1]] - nodes[elements[touch, 0]]
+    d = nodes[elements[:, 1]] - nodes[elements[:, 0]]
     c, s = (d / np.linalg.norm(d, axis=1)[:, None]).T
-    end_on_top = on_top[elements[touch]]  # (k, 2)
+    element_dofs = (3 * elements[:, :, None] + np.arange(3)).reshape(-1, 6)
 
     meta = model.giveMetaStep(1)
     model.initMetaStepAttributes(meta)
-    imposed, loads, step_seconds = [], [], []
+    out: dict[str, list[Any]] = {k: [] for k in ("imposed", "load", "step_seconds", "our_measure", "oofem_measure")}
     read_forces = 0.0
     t_all = time.perf_counter()
     for k in range(meta.giveNumberOfSteps()):
@@ -389,51 +477,49 @@ def oofem_fracture_child(deck, arrays, result_path):
         model.solveYourselfAt(step)
         model.updateYourself(step)
         model.terminate(step)
-        step_seconds.append(time.perf_counter() - t0)
+        out["step_seconds"].append(time.perf_counter() - t0)
         t1 = time.perf_counter()
-        load = 0.0
-        for q, e in enumerate(touch):
-            f = oofem.FloatArray()
-            domain.giveElement(int(e) + 1).giveCharacteristicVector(f, oofem.CharType.InternalForcesVector, total, step)
-            for end, a0 in ((0, 0), (1, 3)):
-                if end_on_top[q, end]:
-                    load += s[q] * f[a0] + c[q] * f[a0 + 1]  # global v = s f_x + c f_y (member frame)
+        forces = oofem_element_forces(oofem, domain, step, c, s)
+        load, ours, groups = force_measures(forces, element_dofs, prescribed, 3 * len(nodes))
         v = np.mean([domain.giveDofManager(int(i) + 1).giveDofWithID(DOF_V).giveUnknown(total, step) for i in top])
         read_forces += time.perf_counter() - t1
-        imposed.append(float(v))
-        loads.append(float(load))
+        for key, x in (("imposed", float(v)), ("load", load), ("our_measure", ours), ("oofem_measure", groups)):
+            out[key].append(x)
         if k % 10 == 0:
             print(
                 f"  OOFEM step {k + 1}/{meta.giveNumberOfSteps()}: v {v:.4g} mm, load {load:.4g} N, "
-                f"{time.perf_counter() - t_all:.1f} s",
+                f"our measure {ours:.2g}, {time.perf_counter() - t_all:.1f} s",
                 file=sys.stderr,
                 flush=True,
             )
     res["steps_seconds"] = time.perf_counter() - t_all - read_forces
     res["read_forces_seconds"] = read_forces
-    res["step_seconds"] = step_seconds
-    res["imposed"] = imposed
-    res["load"] = loads
+    res.update(out)
     res["equations"] = int(model.giveNumberOfDomainEquations(1, oofem.EModelDefaultEquationNumbering()))
     Path(result_path).write_text(json.dumps(res))
 
 
-def oofem_fracture(problem, workdir, rtolf, maxiter, run):
+def oofem_fracture(
+    problem: Any, workdir: Path | str, deck_name: str, rtolf: float, manrmsteps: int, maxiter: int, run: int
+) -> dict[str, Any]:
+    """One OOFEM run of the deck (in a child process); its record, or {"error": ...}."""
     workdir = Path(workdir)
-    name = f"fracture_{run}"
+    name = f"fracture_{deck_name}_{run}"
     deck, log_path, result = workdir / f"{name}.in", workdir / f"{name}.log", workdir / f"{name}.json"
     t0 = time.perf_counter()
-    deck.write_text(fracture_deck_text(problem, workdir / f"{name}.out", rtolf, maxiter))
+    deck.write_text(fracture_deck_text(problem, workdir / f"{name}.out", rtolf, maxiter, manrmsteps))
     t_deck = time.perf_counter() - t0
     lat = problem.lattice
     arrays = workdir / "fracture_arrays.npz"
-    np.savez(arrays, nodes=lat.nodes, elements=lat.elements, top=np.asarray(problem.loaded_dofs) // 3)
+    loaded = np.asarray(problem.loaded_dofs)
+    np.savez(arrays, nodes=lat.nodes, elements=lat.elements, top=loaded // 3, fixed=problem.fixed.dofs, loaded=loaded)
     log_path.write_bytes(b"")
     cmd = [sys.executable, __file__, "--child-oofem-fracture", str(deck), str(arrays), str(result)]
-    with open(log_path, "wb") as out:
+    rec: dict[str, Any] = {"deck_seconds": t_deck, "deck": str(deck), "log": str(log_path)}
+    with contention(rec), open(log_path, "wb") as out:
         proc = subprocess.run(cmd, stdout=out, stderr=subprocess.PIPE, text=True)
     text = log_path.read_text(errors="replace")
-    rec = {"deck_seconds": t_deck, "deck": str(deck), "log": str(log_path), "returncode": proc.returncode}
+    rec["returncode"] = proc.returncode
     if proc.returncode != 0 or not result.exists():
         tail = "\n".join((text.strip().splitlines() + proc.stderr.strip().splitlines())[-15:])
         rec["error"] = f"OOFEM child exited with code {proc.returncode}; last output:\n{tail}"
@@ -443,45 +529,80 @@ def oofem_fracture(problem, workdir, rtolf, maxiter, run):
     nr = parse_nrsolver_log(text, rtolf, maxiter)
     rec["iterations"] = [x["iterations"] for x in nr]
     rec["converged"] = [x["converged"] for x in nr]
+    rec["log_last_errors"] = [x["last_errors"] for x in nr]
     rec["log_steps_parsed"] = len(nr)
     return rec
 
 
-def ours_fracture(problem):
+def ours_fracture(problem: Any, control: str = "displacement", options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One latticefrac run: ``fracture.execute(problem, "cholmod", control=...)``, per-step lists."""
     from latticefrac import fracture
 
-    with warnings.catch_warnings(record=True) as caught:
+    rec: dict[str, Any] = {"control": control}
+    with warnings.catch_warnings(record=True) as caught, contention(rec):
         warnings.simplefilter("always", fracture.ElementSizeWarning)
         t0 = time.perf_counter()
-        steps = list(fracture.run(problem, solver="cholmod"))
+        steps, _, _ = fracture.execute(problem, "cholmod", control=control, control_options=options or {})
         wall = time.perf_counter() - t0
-    return {
-        "seconds": wall,
-        "imposed": [s.imposed_displacement for s in steps],
-        "load": [s.load for s in steps],
-        "iterations": [s.iterations for s in steps],
-        "converged": [s.converged for s in steps],
-        "substeps": [s.substeps for s in steps],
-        "factorisations": [s.factorisations for s in steps],
-        "failure": next((s.message for s in steps if not s.converged), ""),
-        "warnings": [str(w.message)[:200] for w in caught],
-    }
+    rec.update(
+        seconds=wall,
+        imposed=[s.imposed_displacement for s in steps],
+        load=[s.load for s in steps],
+        iterations=[s.iterations for s in steps],
+        converged=[s.converged for s in steps],
+        substeps=[s.substeps for s in steps],
+        factorisations=[s.factorisations for s in steps],
+        failure=next((s.message for s in steps if not s.converged), ""),
+        warnings=[str(w.message)[:200] for w in caught],
+    )
+    return rec
 
 
-def curve_stats(imposed, load, converged):
-    load = np.asarray(load)
-    k = int(np.argmax(load))
+def curve_stats(imposed: Sequence[float], load: Sequence[float], converged: Sequence[bool]) -> dict[str, Any]:
+    """Peak load (N) and the displacement there (mm), the last load, steps and converged steps."""
+    loads = np.asarray(load)
+    k = int(np.argmax(loads))
     return {
-        "peak_load": float(load[k]),
+        "peak_load": float(loads[k]),
         "displacement_at_peak": float(imposed[k]),
-        "final_load": float(load[-1]),
-        "steps": len(load),
+        "final_load": float(loads[-1]),
+        "steps": len(loads),
         "steps_converged": int(np.sum(converged)),
         "all_converged": bool(np.all(converged)),
     }
 
 
-def compare_curves(ours, peer):
+def against_reference(run: dict[str, Any], ref: dict[str, Any]) -> dict[str, Any]:
+    """The curve of ``run`` against the reference's, over the run's converged points within the
+    reference's displacement range: max |F - F_ref(u)| / peak of the reference, F_ref
+    interpolated linearly at the run's displacements u (a dissipation- or event-controlled run
+    has other displacements than the targets), and the part of it that the reference resolves:
+    how far F lies outside the loads of the two reference points either side of u (where the
+    reference drops steeply from one step to the next, the line between them says little)."""
+    u_ref = np.concatenate([[0.0], ref["imposed"]])
+    f_ref = np.concatenate([[0.0], ref["load"]])
+    u, f = np.asarray(run["imposed"]), np.asarray(run["load"])
+    ok = np.asarray(run["converged"], dtype=bool) & (u >= 0) & (u <= u_ref.max())
+    if not ok.any():
+        return {"points": 0}
+    u, f = u[ok], f[ok]
+    diff = np.abs(f - np.interp(u, u_ref, f_ref))
+    right = np.clip(np.searchsorted(u_ref, u), 1, len(u_ref) - 1)
+    low = np.minimum(f_ref[right - 1], f_ref[right])
+    high = np.maximum(f_ref[right - 1], f_ref[right])
+    outside = np.maximum(0.0, np.maximum(f - high, low - f))
+    k = int(np.argmax(diff))
+    peak = float(f_ref.max())
+    return {
+        "points": int(ok.sum()),
+        "max_abs_diff_over_ref_peak": float(diff[k] / peak),
+        "at_displacement": float(u[k]),
+        "mean_abs_diff_over_ref_peak": float(diff.mean() / peak),
+        "max_outside_bracket_over_ref_peak": float(outside.max() / peak),
+    }
+
+
+def compare_curves(ours: dict[str, Any], peer: dict[str, Any]) -> dict[str, Any]:
     """Over the common load steps (same imposed displacement, both converged)."""
     o_u, o_f = np.asarray(ours["imposed"]), np.asarray(ours["load"])
     p_u, p_f = np.asarray(peer["imposed"][1:]), np.asarray(peer["load"][1:])  # drop OOFEM's t = 0 step
@@ -512,79 +633,128 @@ def compare_curves(ours, peer):
     }
 
 
-def bench_fracture(overrides, repeat, rtolf, maxiter, workdir):
+def oofem_summary(runs: list[dict[str, Any]], maxiter: int, rtolf: float, manrmsteps: int) -> dict[str, Any]:
+    """Deterministic counts of the last run of a deck and the times over all its runs."""
+    peer = runs[-1]
+    conv = peer["converged"] if len(peer["converged"]) == len(peer["load"]) else [True] * len(peer["load"])
+    q = curve_stats(peer["imposed"][1:], peer["load"][1:], conv[1:])
+    ours = np.asarray(peer["our_measure"][1:])  # step 1 (t = 0, no load) has no force to measure against
+    q.update(
+        rtolf=rtolf,
+        manrmsteps=manrmsteps,
+        total_iterations=int(sum(peer["iterations"])),
+        max_step_iterations=int(max(peer["iterations"])),
+        steps_at_maxiter=int(sum(i >= maxiter for i in peer["iterations"])),
+        log_steps_parsed=peer["log_steps_parsed"],
+        steps_above_our_tolerance=int((ours > OUR_TOLERANCE).sum()),
+        our_measure_max=float(ours.max()),
+        our_measure_median=float(np.median(ours)),
+        oofem_measure_max=float(np.max(peer["oofem_measure"][1:])),
+        measure_ratio_median=float(np.median(ours / np.maximum(np.max(peer["oofem_measure"][1:], axis=1), 1e-300))),
+        equations=peer["equations"],
+        load_before=peer["load_before"],
+        load_after=peer["load_after"],
+        other_cpu_cores=peer["other_cpu_cores"],
+        initial_slope=peer["load"][1] / peer["imposed"][1],
+    )
+    for key in ("steps_seconds", "read_seconds", "deck_seconds", "read_forces_seconds"):
+        q[key] = summary([x[key] for x in runs])
+    per = [t / i for t, i in zip(peer["step_seconds"], peer["iterations"]) if i > 0]
+    q["seconds_per_iteration"] = {"min": min(per), "median": statistics.median(per), "max": max(per)}
+    return q
+
+
+def ours_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Counts of the last run of a control and the times over all its runs."""
+    o = runs[-1]
+    q = curve_stats(o["imposed"], o["load"], o["converged"])
+    q.update(
+        total_iterations=int(sum(o["iterations"])),
+        max_step_iterations=int(max(o["iterations"])),
+        total_factorisations=int(sum(o["factorisations"])),
+        seconds=summary([x["seconds"] for x in runs]),
+        load_before=o["load_before"],
+        load_after=o["load_after"],
+        other_cpu_cores=o["other_cpu_cores"],
+        initial_slope=o["load"][0] / o["imposed"][0],
+        failure=o["failure"],
+        warnings=o["warnings"],
+    )
+    return q
+
+
+def bench_fracture(
+    overrides: dict[str, str],
+    repeat: int,
+    decks: dict[str, tuple[float, int]],
+    maxiter: int,
+    controls: list[str],
+    reference_tolerance: float,
+    workdir: Path,
+) -> dict[str, Any]:
+    """The OOFEM decks (name -> (rtolf, manrmsteps)) and latticefrac's controls, ``repeat`` runs of
+    each in turn, then latticefrac's reference (displacement control, ``reference_tolerance``)."""
     p, problem = fracture_problem(overrides)
     lat = problem.lattice
+    fields: tuple[str, ...] = ("width", "height", "min_distance", "normal_modulus", "shear_modulus")
+    fields += ("tensile_strength", "fracture_energy", "law", "opening", "final_displacement", "steps")
+    fields += ("top_platen", "teeth")
     rec = {
-        "params": {
-            k: getattr(p, k)
-            for k in (
-                "width",
-                "height",
-                "min_distance",
-                "normal_modulus",
-                "shear_modulus",
-                "tensile_strength",
-                "fracture_energy",
-                "law",
-                "opening",
-                "final_displacement",
-                "steps",
-                "top_platen",
-            )
-        },
+        "params": {k: getattr(getattr(p, k), "value", getattr(p, k)) for k in fields},  # enums as their names
         "nodes": lat.n_nodes,
         "elements": lat.n_elements,
         "free_dofs": lat.n_dofs - len(problem.fixed.dofs) - len(problem.loaded_dofs),
-        "rtolf": rtolf,
+        "decks": {k: {"rtolf": r, "manrmsteps": s} for k, (r, s) in decks.items()},
         "maxiter": maxiter,
-        "oofem_runs": [],
-        "ours_runs": [],
+        "repeat": repeat,
+        "oofem_runs": {k: [] for k in decks},
+        "ours_runs": {c: [] for c in controls},
     }
     with contention(rec):
         for r in range(repeat):
-            log(f"fracture run {r + 1}/{repeat}: OOFEM")
-            peer = oofem_fracture(problem, workdir, rtolf, maxiter, r)
-            rec["oofem_runs"].append(peer)
-            if "error" in peer:
-                log(peer["error"])
-            else:
-                log(f"  OOFEM: {peer['steps_seconds']:.3g} s stepping, {sum(peer['iterations'])} iterations")
-            log(f"fracture run {r + 1}/{repeat}: latticefrac")
-            ours = ours_fracture(problem)
-            rec["ours_runs"].append(ours)
-            log(f"  latticefrac: {ours['seconds']:.3g} s, {sum(ours['iterations'])} iterations")
-    ours, peer = rec["ours_runs"][-1], rec["oofem_runs"][-1]
-    rec["ours"] = curve_stats(ours["imposed"], ours["load"], ours["converged"])
-    rec["ours"]["total_iterations"] = int(sum(ours["iterations"]))
-    rec["ours"]["max_step_iterations"] = int(max(ours["iterations"]))
-    rec["ours"]["total_factorisations"] = int(sum(ours["factorisations"]))
-    rec["ours"]["seconds"] = summary([x["seconds"] for x in rec["ours_runs"]])
-    if "error" not in peer:
-        conv = peer["converged"] if len(peer["converged"]) == len(peer["load"]) else [True] * len(peer["load"])
-        rec["oofem"] = curve_stats(peer["imposed"][1:], peer["load"][1:], conv[1:])
-        rec["oofem"]["total_iterations"] = int(sum(peer["iterations"]))
-        rec["oofem"]["max_step_iterations"] = int(max(peer["iterations"]))
-        rec["oofem"]["steps_at_maxiter"] = int(sum(i >= maxiter for i in peer["iterations"]))
-        rec["oofem"]["log_steps_parsed"] = peer["log_steps_parsed"]
-        ok = [x for x in rec["oofem_runs"] if "error" not in x]
-        rec["oofem"]["steps_seconds"] = summary([x["steps_seconds"] for x in ok])
-        rec["oofem"]["read_seconds"] = summary([x["read_seconds"] for x in ok])
-        rec["oofem"]["deck_seconds"] = summary([x["deck_seconds"] for x in ok])
-        rec["oofem"]["read_forces_seconds"] = summary([x["read_forces_seconds"] for x in ok])
-        rec["oofem"]["equations"] = peer["equations"]
-        per = [t / i for t, i in zip(peer["step_seconds"], peer["iterations"]) if i > 0]
-        rec["oofem"]["seconds_per_iteration"] = {"min": min(per), "median": statistics.median(per), "max": max(per)}
-        for key, run in (("oofem", {"imposed": peer["imposed"][1:], "load": peer["load"][1:]}), ("ours", ours)):
-            rec[key]["initial_slope"] = run["load"][0] / run["imposed"][0]  # N/mm, first load step
-        rec["agreement"] = compare_curves(ours, peer)
+            for name, (rtolf, manrmsteps) in decks.items():
+                log(f"fracture run {r + 1}/{repeat}: OOFEM, {name} deck (rtolf {rtolf:g}, manrmsteps {manrmsteps})")
+                peer = oofem_fracture(problem, workdir, name, rtolf, manrmsteps, maxiter, r)
+                rec["oofem_runs"][name].append(peer)
+                if "error" in peer:
+                    log(peer["error"])
+                else:
+                    above = sum(x > OUR_TOLERANCE for x in peer["our_measure"][1:])
+                    log(
+                        f"  OOFEM: {peer['steps_seconds']:.3g} s stepping, {sum(peer['iterations'])} iterations, "
+                        f"{above} steps above our {OUR_TOLERANCE:g}"
+                    )
+            for control in controls:
+                log(f"fracture run {r + 1}/{repeat}: latticefrac, control {control}")
+                ours = ours_fracture(problem, control, fracture_params(overrides, control=control).control_options())
+                rec["ours_runs"][control].append(ours)
+                log(
+                    f"  latticefrac: {ours['seconds']:.3g} s, {sum(ours['iterations'])} iterations, "
+                    f"{sum(ours['factorisations'])} factorisations, {len(ours['load'])} steps"
+                )
+    log(f"fracture reference: latticefrac, displacement control, residual_tolerance {reference_tolerance:g}")
+    _, ref_problem = fracture_problem(overrides, residual_tolerance=reference_tolerance)
+    ref = ours_fracture(ref_problem)
+    rec["reference"] = {"residual_tolerance": reference_tolerance, **ours_summary([ref])}
+    rec["reference_curve"] = {"imposed": ref["imposed"], "load": ref["load"]}
+    rec["oofem"], rec["ours"], rec["agreement"] = {}, {}, {}
+    for name, runs in rec["oofem_runs"].items():
+        ok = [x for x in runs if "error" not in x]
+        if ok:
+            rec["oofem"][name] = oofem_summary(ok, maxiter, *decks[name])
+            if "displacement" in controls:
+                rec["agreement"][name] = compare_curves(rec["ours_runs"]["displacement"][-1], ok[-1])
+    for control, runs in rec["ours_runs"].items():
+        rec["ours"][control] = ours_summary(runs)
+        rec["ours"][control]["against_reference"] = against_reference(runs[-1], ref)
     return rec
 
 
 # ---------------------------------------------------------------------------------- report
 
 
-def tables(result, command):
+def tables(result: dict[str, Any], command: str) -> str:
+    """The README section (Markdown) of a result; ``command`` regenerates it."""
     m = result["machine"]
     out = [
         "## OOFEM side by side (`bench_oofem.py`)",
@@ -646,118 +816,191 @@ def tables(result, command):
 
     f = result.get("fracture")
     if f:
-        p = f["params"]
-        out += [
-            "### Direct-tension fracture run",
-            "",
-            f"{p['width']:g} x {p['height']:g} mm, min_distance {p['min_distance']:g} mm ({f['nodes']} nodes, "
-            f"{f['elements']} elements, {f['free_dofs']} free dofs), E_n {p['normal_modulus']:g} MPa, "
-            f"E_s {p['shear_modulus']:g} MPa, f_t {p['tensile_strength']:g} MPa, {p['law']} softening "
-            f"G_f {p['fracture_energy']:g} N/mm, {p['steps']} steps to {p['final_displacement']:g} mm, "
-            "bottom fixed in u and v, top moved in v and held in u. latticefrac: `fracture.run(problem, "
-            'solver="cholmod")` (secant iteration, residual 1e-3, model build included). OOFEM: '
-            f"`latticedamage stype 3`, `NonLinearStatic controlmode 1 stiffmode 1 manrmsteps 1 rtolf "
-            f"{f['rtolf']:g} maxiter {f['maxiter']}` (secant matrix rebuilt every iteration); its wall time "
-            "is the stepping alone (reading the deck and the forces apart). Load avg "
-            f"{f['load_before'][0]:.1f} -> {f['load_after'][0]:.1f}, others {f['other_cpu_cores']:.2f} "
-            f"cores; {len(f['ours_runs'])} run(s) of each.",
-            "",
-        ]
-        o = f["ours"]
-        out += [
-            "| code | wall | deck write | deck read | steps converged | total iterations | most in a step "
-            "| peak load | displacement at peak | load at the end |",
-            "|---|---|---|---|---|---|---|---|---|---|",
-            f"| latticefrac | {fmt(o['seconds'])} | - | - | {o['steps_converged']} / {o['steps']} | "
-            f"{o['total_iterations']} | {o['max_step_iterations']} | {o['peak_load']:.4g} N | "
-            f"{o['displacement_at_peak'] * 1e3:.4g} um | {o['final_load']:.4g} N |",
-        ]
-        if "oofem" in f:
-            q = f["oofem"]
-            out.append(
-                f"| OOFEM | {fmt(q['steps_seconds'])} | {fmt(q['deck_seconds'])} | {fmt(q['read_seconds'])} | "
-                f"{q['steps_converged']} / {q['steps']} | {q['total_iterations']} | "
-                f"{q['max_step_iterations']} | {q['peak_load']:.4g} N | "
-                f"{q['displacement_at_peak'] * 1e3:.4g} um | {q['final_load']:.4g} N |"
-            )
-            a = f["agreement"]
-            out += [
-                "",
-                f"Time ratio OOFEM / latticefrac (medians): {ratio(q['steps_seconds'], o['seconds'])} "
-                f"(OOFEM stepping alone; with reading the deck {ratio(_add(q['steps_seconds'], q['read_seconds']), o['seconds'])}); "
-                f"per iteration {ratio(_per(q['steps_seconds'], q['total_iterations']), _per(o['seconds'], o['total_iterations']))}. "
-                f"Peak load OOFEM / latticefrac {q['peak_load'] / o['peak_load']:.3g}.",
-                "",
-            ]
-            if a.get("common_steps"):
-                pre = a["pre_peak_max_abs_diff_over_peak"]
-                para(
-                    out,
-                    f"Curves over the {a['common_steps']} common converged steps: max |F_OOFEM - F_ours| / peak "
-                    f"= {a['max_abs_diff_over_peak']:.3g} (at {a['at_displacement'] * 1e3:.4g} um: "
-                    f"OOFEM {a['oofem_there']:.4g} N, latticefrac {a['ours_there']:.4g} N); mean "
-                    f"{a['mean_abs_diff_over_peak']:.3g}; up to the first peak "
-                    + (f"{pre:.3g}" if pre is not None else "-")
-                    + ". The damage models differ (OOFEM: one "
-                    "scalar damage per element, elliptic normal/shear criterion at one point; "
-                    "latticefrac: per Gauss point, tension only, eqs. 22-23), and so do the "
-                    "convergence tests, so the curves agree only approximately.",
-                )
-            sp = q["seconds_per_iteration"]
-            para(
-                out,
-                f"Initial slope (first step): OOFEM {q['initial_slope'] * 1e-3:.4g} N/um, latticefrac "
-                f"{o['initial_slope'] * 1e-3:.4g} N/um. OOFEM seconds per iteration over the steps: "
-                f"{sp['min']:.2g} to {sp['max']:.2g} (median {sp['median']:.2g}); latticefrac on average "
-                f"{o['seconds']['median'] / max(o['total_iterations'], 1):.2g}.",
-            )
-            ref_f, ref_u = PEERS_MD_PEAK
-            para(
-                out,
-                f"peers.md quotes a peak of {ref_f:g} N at {ref_u * 1e3:g} um for this run (302 iterations, "
-                f"26 s); the elastic line of both codes here gives only "
-                f"{q['initial_slope'] * ref_u:.0f} N at {ref_u * 1e3:g} um (damage only lowers it), so that figure "
-                "cannot come from this deck; peers.md does not record the deck it used.",
-            )
-            if q["steps_at_maxiter"]:
-                para(
-                    out,
-                    f'OOFEM hit maxiter in {q["steps_at_maxiter"]} steps ("Equilibrium reached" is printed '
-                    "anyway); those steps count as not converged unless their last force errors were "
-                    "below rtolf.",
-                )
-        else:
-            para(out, "OOFEM fracture run failed: " + f["oofem_runs"][-1]["error"].replace("\n", " / "))
-        if f["ours_runs"][-1]["failure"]:
-            para(out, f"latticefrac stopped: {f['ours_runs'][-1]['failure']}")
-        if f["ours_runs"][-1]["warnings"]:
-            para(out, f"latticefrac warned: {f['ours_runs'][-1]['warnings'][0]}")
+        out += fracture_tables(f)
     return "\n".join(out).rstrip()
 
 
-def para(out, text):
+def fracture_tables(f: dict[str, Any]) -> list[str]:
+    """The Markdown of the fracture part: settings, both convergence criteria, OOFEM per deck,
+    latticefrac per control against the reference, the ratios."""
+    p = f["params"]
+    out = [
+        "### Direct-tension fracture run",
+        "",
+        f"{p['width']:g} x {p['height']:g} mm, min_distance {p['min_distance']:g} mm ({f['nodes']} nodes, "
+        f"{f['elements']} elements, {f['free_dofs']} free dofs), E_n {p['normal_modulus']:g} MPa, "
+        f"E_s {p['shear_modulus']:g} MPa, f_t {p['tensile_strength']:g} MPa, {p['law']} softening "
+        f"G_f {p['fracture_energy']:g} N/mm, {p['steps']} steps to {p['final_displacement']:g} mm, "
+        "bottom fixed in u and v, top moved in v and held in u. latticefrac: `fracture.execute(problem, "
+        '"cholmod", control=...)` (model build included). OOFEM: `latticedamage stype 3`, `NonLinearStatic '
+        f"controlmode 1 stiffmode 1 rtolf .. manrmsteps .. maxiter {f['maxiter']}` (secant matrix rebuilt "
+        "every manrmsteps-th iteration); its wall time is the stepping alone (reading the deck and the "
+        f"forces apart). Whole part: load avg {f['load_before'][0]:.1f} -> {f['load_after'][0]:.1f}, others "
+        f"{f['other_cpu_cores']:.2f} cores; {f['repeat']} run(s) of each.",
+        "",
+    ]
+    para(
+        out,
+        "Convergence criteria. latticefrac: |r_free| / |f_prescribed| <= residual_tolerance "
+        f"({OUR_TOLERANCE:g}), the 2-norm of the out-of-balance force at the free dofs (forces and moments "
+        "together) over the 2-norm of the forces at the prescribed dofs (the reactions at the fixed and "
+        "the loaded dofs), with the secant moduli updated from the latest openings. OOFEM (NRSolver, "
+        "`rtolf`): for each dof group g (u, v, rotation) separately, sqrt(sum over the free dofs of "
+        "group g of r^2 / (|R_g|^2 + sum over the elements of |f_e,g|^2)) <= rtolf, R the external "
+        "load (zero here: the load is an imposed displacement) and f_e the element internal-force "
+        "vectors: an element-by-element norm, in which every member force counts once at each of its "
+        "ends over the whole lattice, far above the reactions at the edges. The same internal forces "
+        "give both: after each OOFEM step the script reads every element's internal-force vector "
+        "and evaluates our measure on OOFEM's converged state (and OOFEM's own, as a check of the "
+        "log). The matched deck tightens rtolf until every OOFEM step also meets our "
+        f"{OUR_TOLERANCE:g}.",
+    )
+    out += [
+        "| OOFEM deck | rtolf | manrmsteps | wall (stepping) | total iterations | most in a step "
+        f"| steps above our {OUR_TOLERANCE:g} | our measure: max, median | our / OOFEM measure (median) "
+        "| peak load | load avg | others |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, q in f["oofem"].items():
+        out.append(
+            f"| {name} | {q['rtolf']:g} | {q['manrmsteps']} | {fmt(q['steps_seconds'])} | {q['total_iterations']} "
+            f"| {q['max_step_iterations']} | {q['steps_above_our_tolerance']} / {q['steps']} | "
+            f"{q['our_measure_max']:.2g}, {q['our_measure_median']:.2g} | {q['measure_ratio_median']:.2g} | "
+            f"{q['peak_load']:.4g} N | {q['load_before'][0]:.1f} -> {q['load_after'][0]:.1f} "
+            f"| {q['other_cpu_cores']:.2f} |"
+        )
+    for name, runs in f["oofem_runs"].items():
+        if name not in f["oofem"]:
+            out.append(f"| {name} | failed: {runs[-1]['error'].splitlines()[0]} |")
+    ref = f["reference"]
+    out += [
+        "",
+        f"Reference: latticefrac, displacement control, residual_tolerance {ref['residual_tolerance']:g}, "
+        f"the same {ref['steps']} steps: peak {ref['peak_load']:.4g} N at {ref['displacement_at_peak'] * 1e3:.4g} "
+        f"um, {ref['total_iterations']} iterations, {fmt(ref['seconds'])}. Curve error: max |F - F_ref(u)| / "
+        "F_ref peak over each run's converged points, F_ref interpolated linearly at the run's "
+        "displacements (where it was reached); outside the bracket: how far F lies outside the loads of the "
+        "two reference steps either side of u, over F_ref peak, the part of the curve error that the "
+        "reference resolves (where F_ref drops steeply between two steps, the straight line between them "
+        "is not the curve).",
+        "",
+        "| latticefrac control | wall | steps converged | total iterations | factorisations | curve error "
+        "(at um) | outside the reference's bracket | peak load | load avg | others |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for control, o in f["ours"].items():
+        dev = o["against_reference"]
+        err, out_of = "-", "-"
+        if dev.get("points"):
+            err = f"{dev['max_abs_diff_over_ref_peak']:.2%} ({dev['at_displacement'] * 1e3:.4g})"
+            out_of = f"{dev['max_outside_bracket_over_ref_peak']:.2%}"
+        out.append(
+            f"| {control} | {fmt(o['seconds'])} | {o['steps_converged']} / {o['steps']} | {o['total_iterations']} "
+            f"| {o['total_factorisations']} | {err} | {out_of} | {o['peak_load']:.4g} N | "
+            f"{o['load_before'][0]:.1f} -> {o['load_after'][0]:.1f} | {o['other_cpu_cores']:.2f} |"
+        )
+    out.append("")
+    if f["oofem"] and f["ours"]:
+        out += [
+            "Time ratios OOFEM stepping / latticefrac (medians):",
+            "",
+            "| OOFEM deck | " + " | ".join(f"latticefrac {c}" for c in f["ours"]) + " |",
+            "|---|" + "---|" * len(f["ours"]),
+        ]
+        for name, q in f["oofem"].items():
+            cells = [ratio(q["steps_seconds"], o["seconds"]) for o in f["ours"].values()]
+            out.append(f"| {name} | " + " | ".join(cells) + " |")
+        out.append("")
+    accurate = {c: o for c, o in f["ours"].items() if o["against_reference"].get("points")}
+    accurate = {c: o for c, o in accurate.items() if o["against_reference"]["max_abs_diff_over_ref_peak"] <= 0.01}
+    if accurate:
+        best = min(accurate, key=lambda c: accurate[c]["seconds"]["median"])
+        para(out, f"Fastest latticefrac control with its curve within 1 % of the reference's peak: {best}.")
+    else:
+        para(out, "No latticefrac control kept its curve within 1 % of the reference's peak.")
+    for name, a in f["agreement"].items():
+        if a.get("common_steps"):
+            para(
+                out,
+                f"OOFEM ({name} deck) against latticefrac (displacement control) over the "
+                f"{a['common_steps']} common converged steps: max |F_OOFEM - F_ours| / peak = "
+                f"{a['max_abs_diff_over_peak']:.3g} (at {a['at_displacement'] * 1e3:.4g} um), mean "
+                f"{a['mean_abs_diff_over_peak']:.3g}. The damage models differ (OOFEM: one scalar damage per "
+                "element, elliptic normal/shear criterion at one point; latticefrac: per Gauss point, "
+                "tension only, eqs. 22-23), so the curves agree only approximately.",
+            )
+    for name, q in f["oofem"].items():
+        sp = q["seconds_per_iteration"]
+        para(
+            out,
+            f"OOFEM {name} deck: initial slope {q['initial_slope'] * 1e-3:.4g} N/um, seconds per iteration "
+            f"{sp['min']:.2g} to {sp['max']:.2g} (median {sp['median']:.2g}), deck read {fmt(q['read_seconds'])}, "
+            f"forces read {fmt(q['read_forces_seconds'])}"
+            + (
+                f'; maxiter hit in {q["steps_at_maxiter"]} steps ("Equilibrium reached" is printed anyway; they '
+                "count as converged only if their last force errors were below rtolf)"
+                if q["steps_at_maxiter"]
+                else ""
+            )
+            + ".",
+        )
+    for control, o in f["ours"].items():
+        per = o["seconds"]["median"] / o["total_iterations"] if o["total_iterations"] else None
+        para(
+            out,
+            f"latticefrac {control}: initial slope {o['initial_slope'] * 1e-3:.4g} N/um"
+            + (f", on average {per:.2g} s per secant iteration (median run)" if per else "")
+            + ".",
+        )
+    if "default" in f["oofem"]:
+        slope, (ref_f, ref_u) = f["oofem"]["default"]["initial_slope"], PEERS_MD_PEAK
+        para(
+            out,
+            f"peers.md quotes a peak of {ref_f:g} N at {ref_u * 1e3:g} um for this run (302 iterations, 26 s); "
+            f"the elastic line of both codes here gives only {slope * ref_u:.0f} N at {ref_u * 1e3:g} um (damage "
+            "only lowers it), so that figure cannot come from this deck; peers.md does not record the deck it used.",
+        )
+    for control, o in f["ours"].items():
+        if o["failure"]:
+            para(out, f"latticefrac ({control}) stopped: {o['failure']}")
+        if o["warnings"]:
+            para(out, f"latticefrac ({control}) warned: {o['warnings'][0]}")
+    return out
+
+
+def para(out: list[str], text: str) -> None:
     """Append a paragraph (Markdown needs the blank line)."""
     out += [text, ""]
 
 
-def _add(a, b):
-    return {"median": a["median"] + b["median"]}
-
-
-def _per(a, n):
-    return {"median": a["median"] / max(n, 1)}
-
-
-def write_readme(section):
+def write_readme(section: str) -> None:
+    """Put ``section`` between the bench_oofem markers of benchmarks/README.md."""
     write_readme_section("bench_oofem", section)
 
 
-def main():
+def main() -> None:
+    """The command line (module docstring)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sizes", default="2,1,0.5", help="min_distance of the elastic lattices, mm")
     p.add_argument("--repeat", type=int, default=3, help="runs of each elastic solve")
     p.add_argument("--fracture-repeat", type=int, default=2, help="runs of each fracture run")
-    p.add_argument("--rtolf", type=float, default=1e-3, help="OOFEM NRSolver relative force tolerance")
+    p.add_argument("--deck", choices=("default", "matched", "both"), default="both", help="OOFEM fracture decks")
+    p.add_argument("--rtolf", type=float, default=1e-3, help="OOFEM NRSolver rtolf of the default deck")
+    p.add_argument(
+        "--matched-rtolf", type=float, default=1.4e-4, help="rtolf of the matched deck (meets our 1e-3 every step)"
+    )
+    p.add_argument("--matched-manrmsteps", type=int, default=5, help="manrmsteps of the matched deck")
+    p.add_argument(
+        "--controls",
+        default="displacement,dissipation",
+        help=f"latticefrac fracture controls, comma-separated, of {', '.join(CONTROLS)}",
+    )
+    p.add_argument(
+        "--reference-tolerance",
+        type=float,
+        default=1e-6,
+        help="residual_tolerance of latticefrac's reference run (displacement control, same steps)",
+    )
     p.add_argument("--maxiter", type=int, default=300, help="OOFEM NRSolver iterations per step")
     p.add_argument("--no-fracture", action="store_true")
     p.add_argument(
@@ -794,6 +1037,11 @@ def main():
         shown.append(shlex.quote(x))
     command = " ".join([".venv/bin/python benchmarks/bench_oofem.py", *shown])
     overrides = dict(x.split("=", 1) for x in a.fracture_param)
+    decks = deck_settings(a)
+    controls = [c.strip() for c in a.controls.split(",") if c.strip()]
+    unknown = sorted(set(controls) - set(CONTROLS))
+    if unknown or not controls:
+        p.error(f"--controls takes some of {', '.join(CONTROLS)}, got {a.controls!r}")
     result = {"sizes": a.sizes}
     with contextlib.ExitStack() as stack:
         workdir = (
@@ -811,7 +1059,9 @@ def main():
                 result["elastic"].append(bench_elastic(spacing, a.repeat, workdir))
             if not a.no_fracture:
                 wait_idle(a.wait_idle)
-                result["fracture"] = bench_fracture(overrides, a.fracture_repeat, a.rtolf, a.maxiter, workdir)
+                result["fracture"] = bench_fracture(
+                    overrides, a.fracture_repeat, decks, a.maxiter, controls, a.reference_tolerance, workdir
+                )
     section = tables(result, command)
     print(section)
     if a.json:
