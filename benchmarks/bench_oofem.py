@@ -2,13 +2,14 @@
 
     .venv/bin/python benchmarks/bench_oofem.py [--sizes 2,1,0.5] [--repeat 3] [--fracture-repeat 2]
         [--deck default|matched|both] [--rtolf 1e-3] [--matched-rtolf 1.4e-4] [--matched-manrmsteps 5]
-        [--maxiter 300] [--controls displacement,dissipation[,events]] [--reference-tolerance 1e-6]
+        [--maxiter 1000] [--controls displacement,dissipation[,events]] [--reference-tolerance 1e-6]
         [--no-fracture] [--fracture-param KEY=VALUE ...] [--wait-idle SECONDS] [--keep DIR]
         [--json PATH] [--no-readme]
 
-On a busy 2-core machine the elastic part takes about 1 minute (OOFEM's 0.5 mm solve most of
-it); each fracture repeat about 4 minutes for OOFEM's default deck, 7 for the matched one and 1
-for latticefrac's controls, and latticefrac's reference run once about 1 more.
+On a busy 2-core machine (load average 5) the elastic part takes about 1 minute (OOFEM's 0.5 mm
+solve most of it); each fracture repeat about 4 minutes for OOFEM's default deck, 11 for the
+matched one and 2 for latticefrac's displacement and dissipation controls, and latticefrac's
+reference run once about 4 more ("events" at 100 teeth takes far longer at this size).
 
 (1) Elastic solve of a 100 x 100 mm Voronoi lattice (``voronoi_lattice(rectangle(100, 100), d,
 seed=1)``, d = --sizes in mm), E_n 30 GPa, E_s 9 GPa, 2 Gauss points, bottom fixed in u and v,
@@ -53,8 +54,10 @@ are all below rtolf ("Equilibrium reached" is printed in both cases).
 
 The curves of latticefrac's controls are compared with a reference: latticefrac under
 displacement control at residual_tolerance --reference-tolerance (1e-6), the same steps, run
-once after the timed runs: max |F - F_ref(u)| / max F_ref with F_ref interpolated linearly at
-each run's displacements u (``against_reference``).
+once after the timed runs (``REFERENCE_OPTIONS``: more iterations, no stagnation cut):
+max |F - F_ref(u)| / max F_ref with F_ref interpolated linearly at each run's displacements u
+(``against_reference``). The matched deck's step at 0.02 mm needs more than 300 OOFEM iterations,
+hence maxiter 1000 (the default deck never needs 300).
 
 The two damage models differ (OOFEM: one scalar damage per element from an elliptic
 normal/shear criterion evaluated at one point, its exponential law on the inelastic opening;
@@ -71,6 +74,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ctypes
+import dataclasses
 import gc
 import json
 import os
@@ -317,6 +321,21 @@ def fracture_problem(overrides: dict[str, str], **more: object) -> tuple[Any, An
 
     p = fracture_params(overrides, **more)
     return p, F.panel_problem(p)
+
+
+REFERENCE_OPTIONS = {"max_iterations": 3000, "stagnation_window": 0}
+"""SecantOptions of the reference run besides its tolerance: with the defaults (300 iterations
+per attempt, give up after 50 that do not halve the residual) residual_tolerance 1e-6 is not
+reached in the step after the peak (0.022 mm), where the residual falls slowly while the crack
+runs; it takes about 1260 iterations there. The 1e-6 load at 0.022 mm is 241 N both with and
+without reusing the factor; the runs at 1e-3 stop at 289 N."""
+
+
+def reference_problem(overrides: dict[str, str], tolerance: float) -> Any:
+    """The fracture problem with ``residual_tolerance`` ``tolerance`` and ``REFERENCE_OPTIONS``."""
+    _, problem = fracture_problem(overrides)
+    options = dataclasses.replace(problem.options, residual_tolerance=tolerance, **REFERENCE_OPTIONS)
+    return dataclasses.replace(problem, options=options)
 
 
 def fracture_deck_text(problem: Any, out_path: Path | str, rtolf: float, maxiter: int, manrmsteps: int = 1) -> str:
@@ -574,13 +593,14 @@ def curve_stats(imposed: Sequence[float], load: Sequence[float], converged: Sequ
 
 def against_reference(run: dict[str, Any], ref: dict[str, Any]) -> dict[str, Any]:
     """The curve of ``run`` against the reference's, over the run's converged points within the
-    reference's displacement range: max |F - F_ref(u)| / peak of the reference, F_ref
+    displacement range of the reference's converged steps: max |F - F_ref(u)| / peak of the reference, F_ref
     interpolated linearly at the run's displacements u (a dissipation- or event-controlled run
     has other displacements than the targets), and the part of it that the reference resolves:
     how far F lies outside the loads of the two reference points either side of u (where the
     reference drops steeply from one step to the next, the line between them says little)."""
-    u_ref = np.concatenate([[0.0], ref["imposed"]])
-    f_ref = np.concatenate([[0.0], ref["load"]])
+    done = np.asarray(ref["converged"], dtype=bool)
+    u_ref = np.concatenate([[0.0], np.asarray(ref["imposed"])[done]])
+    f_ref = np.concatenate([[0.0], np.asarray(ref["load"])[done]])
     u, f = np.asarray(run["imposed"]), np.asarray(run["load"])
     ok = np.asarray(run["converged"], dtype=bool) & (u >= 0) & (u <= u_ref.max())
     if not ok.any():
@@ -733,10 +753,10 @@ def bench_fracture(
                     f"{sum(ours['factorisations'])} factorisations, {len(ours['load'])} steps"
                 )
     log(f"fracture reference: latticefrac, displacement control, residual_tolerance {reference_tolerance:g}")
-    _, ref_problem = fracture_problem(overrides, residual_tolerance=reference_tolerance)
-    ref = ours_fracture(ref_problem)
-    rec["reference"] = {"residual_tolerance": reference_tolerance, **ours_summary([ref])}
-    rec["reference_curve"] = {"imposed": ref["imposed"], "load": ref["load"]}
+    ref = ours_fracture(reference_problem(overrides, reference_tolerance))
+    rec["reference"] = {"residual_tolerance": reference_tolerance, **REFERENCE_OPTIONS, **ours_summary([ref])}
+    rec["reference"]["targets"] = len(problem.targets)
+    rec["reference_curve"] = {k: ref[k] for k in ("imposed", "load", "converged")}
     rec["oofem"], rec["ours"], rec["agreement"] = {}, {}, {}
     for name, runs in rec["oofem_runs"].items():
         ok = [x for x in runs if "error" not in x]
@@ -875,8 +895,10 @@ def fracture_tables(f: dict[str, Any]) -> list[str]:
     ref = f["reference"]
     out += [
         "",
-        f"Reference: latticefrac, displacement control, residual_tolerance {ref['residual_tolerance']:g}, "
-        f"the same {ref['steps']} steps: peak {ref['peak_load']:.4g} N at {ref['displacement_at_peak'] * 1e3:.4g} "
+        f"Reference: latticefrac, displacement control, residual_tolerance {ref['residual_tolerance']:g} "
+        f"(max_iterations {ref['max_iterations']}, stagnation_window {ref['stagnation_window']}), the same steps, {ref['steps_converged']} of {ref['targets']} converged"
+        + (f" (it stopped: {ref['failure']})" if ref["failure"] else "")
+        + f": peak {ref['peak_load']:.4g} N at {ref['displacement_at_peak'] * 1e3:.4g} "
         f"um, {ref['total_iterations']} iterations, {fmt(ref['seconds'])}. Curve error: max |F - F_ref(u)| / "
         "F_ref peak over each run's converged points, F_ref interpolated linearly at the run's "
         "displacements (where it was reached); outside the bracket: how far F lies outside the loads of the "
@@ -1001,7 +1023,7 @@ def main() -> None:
         default=1e-6,
         help="residual_tolerance of latticefrac's reference run (displacement control, same steps)",
     )
-    p.add_argument("--maxiter", type=int, default=300, help="OOFEM NRSolver iterations per step")
+    p.add_argument("--maxiter", type=int, default=1000, help="OOFEM NRSolver iterations per step (maxiter)")
     p.add_argument("--no-fracture", action="store_true")
     p.add_argument(
         "--fracture-param",
