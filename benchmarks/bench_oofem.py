@@ -692,6 +692,7 @@ def ours_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
         total_iterations=int(sum(o["iterations"])),
         max_step_iterations=int(max(o["iterations"])),
         total_factorisations=int(sum(o["factorisations"])),
+        steps_cut=int(sum(k > 1 for k in o["substeps"])),
         seconds=summary([x["seconds"] for x in runs]),
         load_before=o["load_before"],
         load_after=o["load_after"],
@@ -899,16 +900,18 @@ def fracture_tables(f: dict[str, Any]) -> list[str]:
         f"(max_iterations {ref['max_iterations']}, stagnation_window {ref['stagnation_window']}), the same steps, {ref['steps_converged']} of {ref['targets']} converged"
         + (f" (it stopped: {ref['failure']})" if ref["failure"] else "")
         + f": peak {ref['peak_load']:.4g} N at {ref['displacement_at_peak'] * 1e3:.4g} "
-        f"um, {ref['total_iterations']} iterations, {fmt(ref['seconds'])}. Curve error: max |F - F_ref(u)| / "
+        f"um, {ref['total_iterations']} iterations, {ref['steps_cut']} steps cut, {fmt(ref['seconds'])}. "
+        "Steps cut: steps taken in more than one substep (halved after a failed or stalled attempt), "
+        "which can lead past the peak to another equilibrium than one full step does. Curve error: max |F - F_ref(u)| / "
         "F_ref peak over each run's converged points, F_ref interpolated linearly at the run's "
         "displacements (where it was reached); outside the bracket: how far F lies outside the loads of the "
         "two reference steps either side of u, over F_ref peak, the part of the curve error that the "
         "reference resolves (where F_ref drops steeply between two steps, the straight line between them "
         "is not the curve).",
         "",
-        "| latticefrac control | wall | steps converged | total iterations | factorisations | curve error "
-        "(at um) | outside the reference's bracket | peak load | load avg | others |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| latticefrac control | wall | steps converged | steps cut | total iterations | factorisations "
+        "| curve error (at um) | outside the reference's bracket | peak load | load avg | others |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for control, o in f["ours"].items():
         dev = o["against_reference"]
@@ -917,7 +920,8 @@ def fracture_tables(f: dict[str, Any]) -> list[str]:
             err = f"{dev['max_abs_diff_over_ref_peak']:.2%} ({dev['at_displacement'] * 1e3:.4g})"
             out_of = f"{dev['max_outside_bracket_over_ref_peak']:.2%}"
         out.append(
-            f"| {control} | {fmt(o['seconds'])} | {o['steps_converged']} / {o['steps']} | {o['total_iterations']} "
+            f"| {control} | {fmt(o['seconds'])} | {o['steps_converged']} / {o['steps']} | {o['steps_cut']} "
+            f"| {o['total_iterations']} "
             f"| {o['total_factorisations']} | {err} | {out_of} | {o['peak_load']:.4g} N | "
             f"{o['load_before'][0]:.1f} -> {o['load_after'][0]:.1f} | {o['other_cpu_cores']:.2f} |"
         )
