@@ -44,7 +44,7 @@ out-of-balance force at the free dofs over the 2-norm of the forces at the presc
 per dof group g (u, v, rotation), sqrt(sum_free,g r^2 / (|R_g|^2 + sum_e |f_e,g|^2)) <= rtolf,
 R the external load (zero here) and f_e the element internal-force vectors (global frame), an
 element-by-element norm over the whole lattice, several times the reactions' norm: at rtolf
-1e-3 our measure of OOFEM's state is about 5-7 times OOFEM's own. OOFEM runs in a child process
+1e-3 our measure of OOFEM's state is 3 to 7 times OOFEM's largest group error (median 5). OOFEM runs in a child process
 (an OOFEM_ERROR ends the process) that steps the problem through the Python API and after each
 step reads every element's internal-force vector (rotated from the member frame; timed apart):
 the load is their sum at the loaded dofs, and both measures are evaluated on OOFEM's converged
