@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from latticefrac.checks import _show
 from latticefrac.constraints import Supports, validate_supports
@@ -52,14 +53,33 @@ def uniform_targets(final: float, steps: int) -> np.ndarray:
     return final * np.arange(1, steps + 1) / steps
 
 
+def _strength_factor(values: ArrayLike, lat: Lattice, gauss_points: int) -> np.ndarray:
+    """``values`` as a positive finite factor of shape (m,) or (m, g)."""
+    m = lat.n_elements
+    sf = finite_array(values, "strength_factor", "-")
+    if sf.shape not in ((m,), (m, gauss_points)):
+        raise InputError(
+            f"strength_factor must have shape ({m},) per element or ({m}, {gauss_points}) per Gauss point, "
+            f"got {sf.shape}"
+        )
+    if not (sf > 0).all():
+        bad = np.flatnonzero((sf <= 0).reshape(m, -1).any(axis=1))
+        raise InputError(
+            f"strength_factor must be > 0 per element (and Gauss point): elements {_show(bad)} have "
+            f"{sf[bad[:8]].tolist()}"
+        )
+    return sf
+
+
 @dataclass(frozen=True, eq=False)
 class FractureProblem:
     """A displacement-controlled fracture run.
 
     fixed: supports held at zero for the whole run; loaded_dofs (k,) moved together by the
     imposed displacement lambda times ``load_pattern`` (ones by default); targets: the imposed
-    displacements of the steps (mm), any sequence (unloading allowed); strength_factor (m,)
-    scales f_n per element (a weakened layer, heterogeneity), None for uniform strength.
+    displacements of the steps (mm), any sequence (unloading allowed); strength_factor scales
+    f_n per element (m,) (a weakened layer) or per element and Gauss point (m, g) (a random
+    field, ``latticefrac.fields``), None for uniform strength.
     The load is the work-conjugate of lambda: sum of reactions on loaded_dofs x load_pattern (N).
     shear_coupling: how the shear springs soften (``vocabulary.ShearCoupling``): "paper" (the
     default, Section 4.1) or "coupled" (one effective opening bounds the energy of normal and
@@ -111,13 +131,7 @@ class FractureProblem:
             pattern = finite_array(self.load_pattern, "load_pattern", "-", loaded.shape)
             object.__setattr__(self, "load_pattern", pattern)
         if self.strength_factor is not None:
-            sf = finite_array(self.strength_factor, "strength_factor", "-", (lat.n_elements,))
-            if not (sf > 0).all():
-                bad = np.flatnonzero(sf <= 0)
-                raise InputError(
-                    f"strength_factor must be > 0 per element: elements {_show(bad)} have {sf[bad[:8]].tolist()}"
-                )
-            object.__setattr__(self, "strength_factor", sf)
+            object.__setattr__(self, "strength_factor", _strength_factor(self.strength_factor, lat, self.gauss_points))
         object.__setattr__(self, "platens", tuple(self.platens))
         check_platens(self.platens, lat.n_nodes, np.concatenate([self.fixed.dofs, loaded]))
         if not isinstance(self.gauges, Mapping):
@@ -235,8 +249,10 @@ class StepScalars:
 
 
 def local_strength(problem: FractureProblem, shape: tuple[int, ...]) -> np.ndarray:
-    """f_n per element and Gauss point (m, g), MPa."""
-    factor = 1.0 if problem.strength_factor is None else np.asarray(problem.strength_factor, float)[:, None]
+    """f_n per element and Gauss point (m, g), MPa: the law's f_n times ``strength_factor``
+    (per element (m,) or per Gauss point (m, g))."""
+    sf = problem.strength_factor
+    factor = 1.0 if sf is None else np.asarray(sf, float) if np.ndim(sf) == 2 else np.asarray(sf, float)[:, None]
     return np.broadcast_to(problem.law.tensile_strength * factor, shape).copy()
 
 
@@ -277,7 +293,9 @@ def check_element_size(problem: FractureProblem, geometry: ElementGeometry | Non
 
         geometry = build_element_geometry(problem.lattice, problem.gauss_points)
     limit = admissible_element_length(problem.law, problem.material)
-    factor = 1.0 if problem.strength_factor is None else np.asarray(problem.strength_factor)
+    sf = problem.strength_factor
+    # with a factor per Gauss point, the strongest one stores the most at onset: it may snap back
+    factor = 1.0 if sf is None else np.asarray(sf) if np.ndim(sf) == 1 else np.asarray(sf).max(axis=1)
     # a weaker element stores less at onset: compare L f^2 against limit f_n^2
     too_long = np.flatnonzero(geometry.length * factor**2 > limit)
     if len(too_long) == 0:

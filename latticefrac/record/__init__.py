@@ -71,7 +71,9 @@ class RecordedRun:
     fields): damage (m, g), stress (m, g, 2) MPa normal/tangential, displacement (n, 3) as
     u, v (mm) and theta (rad). solver: the linear solver the steps used (its name, e.g.
     ``cholmod``; the requested one, e.g. ``auto``, where no step names it). gauges: name ->
-    (s,) readings of the problem's gauges (mm, ``FractureProblem.gauges``).
+    (s,) readings of the problem's gauges (mm, ``FractureProblem.gauges``). strength_factor:
+    the f_n factor (m, g) float64 per element and Gauss point (``schema.STRENGTH_FIELD``, a weak
+    layer or a random field), None for a run of uniform strength (or a recording made before it).
 
     imposed_displacement is the load factor lambda, the load-point displacement (mm): under
     indirect control it goes back on a snap-back. control: the control mode (``displacement``,
@@ -105,6 +107,7 @@ class RecordedRun:
     control: str = DEFAULT_CONTROL[0]
     control_quantity: str = DEFAULT_CONTROL[1]
     control_unit: str = DEFAULT_CONTROL[2]
+    strength_factor: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if len(self.control_value) == 0 and len(self.imposed_displacement):
@@ -183,6 +186,18 @@ def raw_field(result: StepResult, name: str) -> np.ndarray:
     return np.asarray({"damage": result.damage, "stress": result.stress}[name])
 
 
+def strength_factor_of(problem: FractureProblem) -> np.ndarray | None:
+    """The problem's f_n factor as (m, g) float64 (a per-element one repeated over the Gauss
+    points), or None for uniform strength."""
+    import numpy as np
+
+    sf = problem.strength_factor
+    if sf is None:
+        return None
+    shape = (problem.lattice.n_elements, problem.gauss_points)
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(sf, float).reshape(shape[0], -1), shape))
+
+
 def solver_name(result: StepResult) -> str:
     """The name of the linear solver a step used (``StepResult.solver["name"]``), or ""."""
     return str((result.solver or {}).get("name", ""))
@@ -238,4 +253,5 @@ def recorded_run_from_steps(
         mode,
         quantity,
         unit,
+        strength_factor_of(problem),
     )

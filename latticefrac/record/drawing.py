@@ -91,7 +91,8 @@ def make_blueprint(
     x0, y0, x1, y1 = bounds
     pad = (0.1 if deformed else 0.03) * max(x1 - x0, y1 - y0)
     hidden: dict[Any, Any] = {
-        path: rrb.EntityBehavior(visible=False) for path in (ENTITY.nodes, ENTITY.members, ENTITY.facets)
+        path: rrb.EntityBehavior(visible=False)
+        for path in (ENTITY.nodes, ENTITY.members, ENTITY.facets, ENTITY.strength_layer)
     }
     if deformed:
         hidden[ENTITY.particles] = rrb.EntityBehavior(visible=False)
@@ -188,6 +189,20 @@ def info_markdown(
         f"every {every} step(s) and the last step.\n\n"
         + ("| parameter | value |\n|---|---|\n" + rows + "\n" if rows else "")
     )
+
+
+def log_strength_layer(stream: rr.RecordingStream, lattice: Lattice, factor: np.ndarray) -> tuple[float, float]:
+    """The f_n factor (m, g) as a colour layer at ENTITY.strength_layer, logged once (static): each
+    facet coloured (viridis) by its mean factor over its Gauss points, from the least to the largest
+    mean (hidden at first: the viewer shows it on demand). Returns that colour range."""
+    mean = np.asarray(factor, float).mean(axis=1)
+    lo, hi = (float(mean.min()), float(mean.max())) if len(mean) else (1.0, 1.0)
+    colors = viridis(mean, lo, hi)
+    layer = rr.LineStrips2D.from_fields(
+        strips=segments(np.asarray(lattice.facets)), colors=colors, radii=-2.0, draw_order=22.0
+    )
+    stream.log(ENTITY.strength_layer, layer, static=True)
+    return lo, hi
 
 
 def log_static_drawing(

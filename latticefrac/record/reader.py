@@ -42,6 +42,7 @@ from latticefrac.record.schema import (
     FORMAT,
     GAUGE_PREFIX,
     META_KEYS,
+    STRENGTH_FIELD,
     TIMELINE_STEP,
     field_shape,
 )
@@ -244,7 +245,7 @@ def _read(path: str | os.PathLike, with_fields: bool = True) -> tuple[RecordedRu
     # a recording from before the control modes has neither: RecordedRun fills in displacement control
     control_value = column("control_value", float) if per_step["control_value"] else np.zeros(0)
     keys = ("control", "control_quantity", "control_unit")
-    control = [meta[key] or default for key, default in zip(keys, DEFAULT_CONTROL)]
+    mode, quantity, unit = (str(meta[key] or default) for key, default in zip(keys, DEFAULT_CONTROL))
     run = RecordedRun(
         meta["scene"] or "",
         json.loads(meta["parameters_json"] or "{}"),
@@ -266,7 +267,10 @@ def _read(path: str | os.PathLike, with_fields: bool = True) -> tuple[RecordedRu
         raw,
         gauges,
         control_value,
-        *control,
+        mode,
+        quantity,
+        unit,
+        _strength(ent, m, g),
     )
     extra = {
         "meta": meta,
@@ -282,6 +286,18 @@ def _read(path: str | os.PathLike, with_fields: bool = True) -> tuple[RecordedRu
             f"recording {str(path)!r} is incomplete: {extra['note']}", TruncatedRecordingWarning, stacklevel=3
         )
     return run, extra
+
+
+def _strength(ent: _Entities, m: int, g: int) -> np.ndarray | None:
+    """The static f_n factor (m, g) float64, None if the recording has none."""
+    value = ent.static(ENTITY.strength, STRENGTH_FIELD)
+    return None if value is None else _to_numpy(value, np.float64).reshape(m, g)
+
+
+def _strength_stats(factor: np.ndarray) -> dict[str, float]:
+    from latticefrac.fields import field_statistics
+
+    return field_statistics(factor)
 
 
 def _incomplete_note(ent: _Entities, steps: list[int], summary: bool) -> str:
@@ -307,7 +323,8 @@ def read_rrd(path: str | os.PathLike) -> RecordedRun:
 def inspect_rrd(path: str | os.PathLike) -> dict:
     """A short description of a recording (for ``latticefrac inspect``): scene, sizes, steps,
     peak load (N) and its displacement (mm), the control mode and what it controls (quantity,
-    unit), the solver used and the one requested, fields,
+    unit), the solver used and the one requested, fields, strength_factor (the sample statistics
+    of the f_n factor, None for uniform strength),
     ``complete`` (False for a file without footer or summary, or cut short; ``note`` says why
     and which steps were recovered) and ``interrupted`` (the run was stopped early)."""
     run, extra = _read(path, with_fields=False)
@@ -339,6 +356,7 @@ def inspect_rrd(path: str | os.PathLike) -> dict:
         "final_cracked_gauss_points": int(run.cracked[-1]) if run.n_steps else None,
         "all_converged": bool(run.converged.all()) if run.n_steps else None,
         "fields": extra["field_counts"],
+        "strength_factor": None if run.strength_factor is None else _strength_stats(run.strength_factor),
         "every": meta["every"],
         "color_by": meta["color_by"],
         "deformed": bool(meta["deformed"]),

@@ -19,6 +19,11 @@ RAW_FIELDS: dict[str, tuple[str, str]] = {
 }
 FIELDS: tuple[str, ...] = tuple(RAW_FIELDS)
 
+STRENGTH_FIELD = "strength_factor"
+"""The static raw field of f_n factors (m, g) per element and Gauss point (1: the law's f_n), float64,
+at ENTITY.strength: written once (it does not change over a run) when the problem has a strength
+factor (a weak layer, a random field); drawn as the colour layer ENTITY.strength_layer."""
+
 # what colours the particles: name -> (the raw field it is derived from, colour-bar label)
 COLOR_FIELDS: dict[str, tuple[str, str]] = {
     "damage": ("damage", "damage"),
@@ -50,6 +55,7 @@ class RecordingEntities:
     lattice: str = "/run/lattice"
     info: str = "/run/info"
     summary: str = "/run/summary"
+    strength: str = "/run/strength"
     steps: str = "/run/steps"
     fields: str = "/fields"
     specimen: str = "/specimen"
@@ -57,6 +63,7 @@ class RecordingEntities:
     nodes: str = "/specimen/nodes"
     members: str = "/specimen/members"
     facets: str = "/specimen/facets"
+    strength_layer: str = "/specimen/strength"
     cracks: str = "/specimen/cracks"
     deformed: str = "/specimen/deformed"
     deformed_cracks: str = "/specimen/deformed/cracks"

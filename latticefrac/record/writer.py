@@ -34,6 +34,7 @@ from latticefrac.record import (
     raw_field,
     solver_name,
     step_log_line,
+    strength_factor_of,
 )
 from latticefrac.record.drawing import (
     CRACK,
@@ -41,6 +42,7 @@ from latticefrac.record.drawing import (
     info_markdown,
     log_curve2d,
     log_static_drawing,
+    log_strength_layer,
     make_blueprint,
     segments,
     strips,
@@ -67,6 +69,7 @@ from latticefrac.record.schema import (
     FORMAT,
     GAUGE_PREFIX,
     STEP_VALUES,
+    STRENGTH_FIELD,
     TIMELINE_NM,
     TIMELINE_STEP,
     UNITS,
@@ -320,6 +323,15 @@ class RerunRecorder:
             every=self.every,
             crack_threshold=self.crack_threshold,
         )
+        factor = strength_factor_of(problem)
+        if factor is not None:
+            s.log(ENTITY.strength, rr.AnyValues(**{STRENGTH_FIELD: pa.array(factor.reshape(-1))}), static=True)
+            lo, hi = log_strength_layer(s, lat, factor)
+            info += (
+                f"\n\nStrength layer `{ENTITY.strength_layer}` (hidden at first): facets coloured by their mean "
+                f"f_n factor, {lo:.4g} (dark) to {hi:.4g} (yellow); the factor per Gauss point is "
+                f"`{STRENGTH_FIELD}` at `{ENTITY.strength}`.\n"
+            )
         s.log(ENTITY.info, rr.TextDocument(info, media_type="text/markdown"), static=True)
         s.log(ENTITY.summary, rr.TextDocument("*running...*", media_type="text/markdown"), static=True)
         log_static_drawing(s, lat, self._outlines, self._bounds, self.control[1:])

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from latticefrac import fracture, generate, selectors
+from latticefrac import fields, fracture, generate, selectors
 from latticefrac.constraints import Supports, prescribe
 from latticefrac.gauges import Gauge
 from latticefrac.lattice import Lattice
@@ -45,8 +45,13 @@ def _problem(
 ) -> fracture.FractureProblem:
     """The scene's FractureProblem: its material (``p.material()`` unless ``material`` is
     given), law, Gauss points and numerics, the uniform targets ``final_displacement / steps``
-    (the scene's own fields), its platens and gauges, and ``options`` for ``SecantOptions``."""
+    (the scene's own fields), its platens and gauges, and ``options`` for ``SecantOptions``.
+    strength_factor (m,): the scene's own (a weak layer), times the f_n field at the Gauss
+    points (``strength_field``) when strength_cov > 0."""
     targets = fracture.uniform_targets(p.final_displacement, p.steps)
+    drawn = strength_field(p, lattice)
+    if drawn is not None:
+        strength_factor = drawn if strength_factor is None else np.asarray(strength_factor, float)[:, None] * drawn
     return fracture.FractureProblem(
         lattice,
         p.material() if material is None else material,
@@ -64,6 +69,41 @@ def _problem(
         platens=tuple(platens),
         gauges=dict(gauges or {}),
     )
+
+
+def strength_field(p: FractureMaterialParams, lattice: Lattice) -> np.ndarray | None:
+    """The f_n factor (m, g) of the parameters' random field (``p.random_field``) at the Gauss
+    points of the lattice's facets, its correlation length the mean element length (mm) when
+    correlation_length is 0; None when strength_cov is 0."""
+    field = p.random_field(_mean_element_length(lattice))
+    return None if field is None else fields.sample_at_gauss_points(field, lattice, p.gauss_points)
+
+
+def _mean_element_length(lattice: Lattice) -> float:
+    ends = lattice.nodes[lattice.elements]
+    return float(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1).mean()) if lattice.n_elements else 1.0
+
+
+def field_summary(p: FractureMaterialParams, lattice: Lattice) -> dict[str, Any]:
+    """The summary's ``field`` block: the f_n field's parameters (the correlation length used,
+    mm, and the model's correlation at that lag) and the sample statistics of the field drawn
+    at the Gauss points (mean, cov, min, max; drawn again: the same seed gives the same field)."""
+    field = p.random_field(_mean_element_length(lattice))
+    if field is None:
+        return {"strength_cov": 0.0, "uniform": True}
+    drawn = fields.sample_at_gauss_points(field, lattice, p.gauss_points)
+    return {
+        "strength_cov": field.cov,
+        "correlation_length": field.correlation_length,
+        "correlation_length_from": "correlation_length" if p.correlation_length else "mean element length",
+        "field_seed": field.seed,
+        "marginal": field.marginal,
+        "model": field.model,
+        "model_correlation_at_length": float(field.correlation(field.correlation_length)),
+        "gauss_points": int(drawn.size),
+        "sample": fields.field_statistics(drawn),
+        "library": "gstools.SRF (len_scale = correlation_length)",
+    }
 
 
 def run_scene_problem(
@@ -156,6 +196,7 @@ def run_tension(
         "fracture_energy_times_area": p.fracture_energy * crack_area,
         "law_separation_work_times_area": float(law.separation_work(w0, f)) * crack_area,
         "snap_back_length": snap_back_length,
+        "field": field_summary(p, problem.lattice),
     }
     return SceneResult(
         fracture.summarize(problem, steps, wall, _solver_stats(stats, p.solver), extra),
@@ -205,7 +246,10 @@ def run_panel(
     name = "direct-tension" if isinstance(p, DirectTensionParams) else "double-edge-notched"
     steps, stats, wall = run_scene_problem(p, problem, name, progress, observers)
     last = steps.last
-    extra = {"cracked_elements_near_notch_tips": cracks_at_notches(problem, last, p) if last else {}}
+    extra = {
+        "cracked_elements_near_notch_tips": cracks_at_notches(problem, last, p) if last else {},
+        "field": field_summary(p, problem.lattice),
+    }
     return SceneResult(
         fracture.summarize(problem, steps, wall, _solver_stats(stats, p.solver), extra),
         {"steps": steps, "last": last, "problem": problem},
@@ -232,6 +276,8 @@ def run_mesh(
     problem = mesh_problem(p)
     steps, stats, wall = run_scene_problem(p, problem, "mesh-fracture", progress, observers)
     return SceneResult(
-        fracture.summarize(problem, steps, wall, _solver_stats(stats, p.solver)),
+        fracture.summarize(
+            problem, steps, wall, _solver_stats(stats, p.solver), {"field": field_summary(p, problem.lattice)}
+        ),
         {"steps": steps, "last": steps.last, "problem": problem},
     )

@@ -23,7 +23,7 @@ from latticefrac.lattice import Lattice
 from latticefrac.platens import Platen, platen_at
 from latticefrac.problem import ElasticMaterial
 from latticefrac.scenes import SceneResult
-from latticefrac.scenes.fracture import _problem, _solver_stats, run_scene_problem
+from latticefrac.scenes.fracture import _problem, _solver_stats, field_summary, run_scene_problem
 from latticefrac.scenes.params import ThreePointBendingParams
 
 EXPERIMENT = "gregoire2013_d50_load_cmod.csv"
@@ -224,6 +224,7 @@ def run_three_point_bending(
         "calibration": material.get("calibration", "none: f_n = f_t, G_f = G_F"),
         "material": material,
         "crack_threshold": p.crack_threshold,
+        "field": field_summary(p, problem.lattice),
         "crack_path": crack_path(problem.lattice, steps.last.damage, p.crack_threshold, tip) if steps.last else [],
     }
     summary = fracture.summarize(problem, steps, wall, _solver_stats(stats, p.solver), extra)

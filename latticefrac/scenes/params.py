@@ -17,12 +17,18 @@ from latticefrac.params import Params, check_positive, check_range, param
 from latticefrac.vocabulary import GAUSS_POINTS, ControlMode, LatticeModel, OpeningMeasure, ShearCoupling, SolverKind
 
 if TYPE_CHECKING:
+    from latticefrac.fields import RandomField
     from latticefrac.fracture.options import SecantOptions
     from latticefrac.problem import ElasticMaterial
     from latticefrac.softening import SofteningLaw
 
 ARRANGEMENTS = ("square", "triangular")
 LAW_NAMES = ("exponential", "linear", "bilinear", "fib2010")  # softening.LAWS (tests/test_softening.py)
+FIELD_MARGINALS = ("lognormal", "gaussian", "weibull")  # fields.MARGINALS (tests/test_fields.py)
+FIELD_MODELS = ("gaussian", "exponential", "matern")  # fields.MODELS (tests/test_fields.py)
+FIELD_PARAMETERS = ("correlation_length", "field_seed", "field_marginal", "field_model")
+"""The parameters of the f_n field besides strength_cov: refused away from their defaults when
+strength_cov is 0 (they would be ignored silently)."""
 
 
 def check_selectors(text: str) -> dict[str, Any]:
@@ -152,17 +158,53 @@ class FractureMaterialParams(Params):
         0.0, "control=dissipation: law's dissipated energy per step, N mm (0: G_f x thickness x narrow side / steps)"
     )
     max_steps: int = param(0, "control=dissipation: the most steps (0: 10 x steps)")
+    strength_cov: float = param(
+        0.0, "coefficient of variation of a random field of f_n at the Gauss points (0: uniform strength)"
+    )
+    correlation_length: float = param(
+        0.0, "correlation length of the f_n field, mm (GSTools len_scale; 0: the lattice's mean element length)"
+    )
+    field_seed: int = param(1, "random seed of the f_n field")
+    field_marginal: str = param("lognormal", "distribution of the f_n factor (mean 1)", choices=FIELD_MARGINALS)
+    field_model: str = param("gaussian", "covariance model of the f_n field (GSTools)", choices=FIELD_MODELS)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_positive(self, "tensile_strength", "fracture_energy", "thickness", "teeth")
         check_range(self, "dissipation_increment", low=0.0)
         check_range(self, "max_steps", low=0)
+        check_range(self, "strength_cov", low=0.0)
+        check_range(self, "correlation_length", low=0.0)
+        check_range(self, "field_seed", low=0)
+        self._check_field()
         _check_moduli(self)
         if not -1.0 < self.poissons_ratio <= 0.5:
             raise InputError(f"parameter 'poissons_ratio' must be in (-1, 0.5], got {self.poissons_ratio!r}")
         self.secant_options()
         self.control_options()
+
+    def _check_field(self) -> None:
+        """The field parameters used only with strength_cov > 0, and the cov the marginal allows."""
+        if self.strength_cov == 0:
+            defaults = {f.name: f.default for f in dataclasses.fields(FractureMaterialParams)}
+            for name in FIELD_PARAMETERS:
+                if getattr(self, name) != defaults[name]:
+                    raise InputError(f"parameter {name!r} applies to a random f_n field only, but strength_cov is 0")
+            return
+        try:
+            self.random_field(1.0)
+        except InputError as exc:
+            raise InputError(f"parameter 'strength_cov' (field_marginal={self.field_marginal}): {exc}") from None
+
+    def random_field(self, mean_element_length: float) -> RandomField | None:
+        """The f_n field (``fields.RandomField``) of these parameters, its correlation length
+        ``mean_element_length`` (mm) when correlation_length is 0; None when strength_cov is 0."""
+        if self.strength_cov == 0:
+            return None
+        from latticefrac.fields import RandomField
+
+        length = self.correlation_length or mean_element_length
+        return RandomField(self.strength_cov, length, self.field_seed, self.field_marginal, self.field_model)
 
     def control_options(self) -> dict[str, Any]:
         """The options of ``control`` for ``fracture.execute`` (``fracture.driver.CONTROL_OPTIONS``);
