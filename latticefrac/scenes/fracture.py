@@ -87,7 +87,8 @@ def _mean_element_length(lattice: Lattice) -> float:
 def field_summary(p: FractureMaterialParams, lattice: Lattice) -> dict[str, Any]:
     """The summary's ``field`` block: the f_n field's parameters (the correlation length used,
     mm, and the model's correlation at that lag) and the sample statistics of the field drawn
-    at the Gauss points (mean, cov, min, max; drawn again: the same seed gives the same field)."""
+    at the Gauss points (mean, cov, min, max; drawn again: the same seed gives the same field; the
+    field alone, not times the scene's own factor such as the bar's weak layer)."""
     field = p.random_field(_mean_element_length(lattice))
     if field is None:
         return {"strength_cov": 0.0, "uniform": True}
