@@ -17,8 +17,7 @@ those named like a parameter (``steps_result``: the steps taken), converged, ite
 wall_seconds, worker, error, json, rrd), ``OUT/runs/NAME.json`` (each run's summary, as
 ``latticefrac run --json`` writes it) and ``OUT/statistics.json`` (``ensemble_statistics``).
 Re-running the same command skips the rows already in the table without an error (resume).
-Rows are sorted by (combination, seed), so 1 and N workers give the same table but for the
-worker and wall-time columns. Units: N, mm, MPa.
+Rows are sorted by (combination, seed): 1 and N workers give the same table but for VOLATILE. N, mm, MPa.
 """
 
 from __future__ import annotations
@@ -75,8 +74,9 @@ class Ensemble:
 
 @dataclass(frozen=True)
 class EnsembleResult:
-    """What ``run_ensemble`` did: the table's rows (dicts, table order), how many tasks ran this
-    time (0: everything was in the table), the statistics, the table's path and the dashboard
+    """What ``run_ensemble`` did: this ensemble's rows (dicts, table order; the table file also
+    keeps the rows of earlier commands with other parameters, after them), how many tasks ran
+    this time (0: all were in the table), the statistics, the table's path and the dashboard
     address (None when nothing ran)."""
 
     rows: list[dict[str, Any]]
@@ -98,6 +98,7 @@ def parse_vary(items: Sequence[str] | None) -> list[dict[str, str]]:
         if seen & set(keys) or len(set(keys)) < len(keys):
             raise InputError(f"--vary {item!r}: a parameter is varied twice")
         seen.update(keys)
+        values: list[tuple[str, ...]]
         if len(keys) == 1:
             split = ";" if ";" in values_text else ","
             values = [(v.strip(),) for v in values_text.split(split) if v.strip()]
@@ -205,7 +206,7 @@ def execute_run(scene: str, overrides: Mapping[str, Any], record: str | None = N
     error = ""
     try:
         found = scenes.get(scene)
-        params = resolve(found.params, dict(overrides))
+        params: Any = resolve(found.params, dict(overrides))
         summary["parameters"] = as_dict(params)
         observers: list[Any] = []
         if record:
@@ -303,12 +304,12 @@ def run_ensemble(
     (out_dir / RUNS).mkdir(parents=True, exist_ok=True)
     dashboard = None
     if todo:
-        dashboard = _submit_all(ensemble, todo, rows, out_dir, workers, scheduler, record, progress, say)
-    table = _ordered(ensemble, rows)
-    write_table(out_dir, table)
-    stats = ensemble_statistics([r for r in table if r["run_id"] in {run.run_id for run in ensemble.runs}], ensemble)
-    _write_text(out_dir / STATISTICS, dumps(stats, indent=2) + "\n")
-    return EnsembleResult(table, len(todo), stats, out_dir / TABLE, dashboard)
+        dashboard = _submit_all(ensemble, todo, rows, out_dir, (workers, scheduler), record, progress, say)
+    mine = _ordered(ensemble, rows)[: len(ensemble.runs)]  # the table file: written by _submit_all
+    stats = ensemble_statistics(mine, ensemble)
+    text = dumps(stats, indent=2) + "\n"
+    _atomic(out_dir / STATISTICS, lambda path: Path(path).write_text(text))
+    return EnsembleResult(mine, len(todo), stats, out_dir / TABLE, dashboard)
 
 
 def _submit_all(
@@ -316,42 +317,39 @@ def _submit_all(
     todo: list[Run],
     rows: dict[str, dict[str, Any]],
     out_dir: Path,
-    workers: int,
-    scheduler: str | None,
+    cluster: tuple[int, str | None],
     record: bool,
     progress: Callable[[int, int, dict[str, Any]], None] | None,
     say: Callable[[str], None],
 ) -> str:
-    """Submit ``todo``, fill ``rows`` as runs finish (the table is rewritten every few seconds,
-    so that an interrupted ensemble resumes from there); the dashboard address."""
+    """Submit ``todo`` to the cluster of (workers, scheduler) and fill ``rows`` and the runs' JSON
+    as they finish (the table too when interrupted, to resume from there); the dashboard address."""
     from distributed import as_completed
 
-    with _client(workers, scheduler) as client:
+    with _client(*cluster) as client:
         dashboard = str(client.dashboard_link)
         say(f"Dask dashboard: {dashboard}")
         futures = {}
         for run in todo:
             rrd = str((out_dir / RUNS / f"{run.name}.rrd").resolve()) if record else None
-            future = client.submit(execute_run, run.scene, dict(run.overrides), rrd, key=f"run-{run.run_id}", pure=False)
-            futures[future] = run
-        written = time.monotonic()
-        for done, future in enumerate(as_completed(futures), start=1):
-            run = futures[future]
-            try:
-                result = future.result()
-            except Exception as exc:  # the worker died or the task could not run there
-                error = f"{type(exc).__name__}: {exc}"
-                result = {"summary": {"scene": run.scene, "error": error}, "error": error}
-                result.update(wall_seconds=None, worker=None)
-            json_name = f"{RUNS}/{run.name}.json"
-            _write_text(out_dir / json_name, dumps(result["summary"], indent=2, note_key="undefined_values") + "\n")
-            rrd = f"{RUNS}/{run.name}.rrd" if record and not result["error"] else ""
-            rows[run.run_id] = _row(run, result, json_name, rrd)
-            if progress:
-                progress(done, len(todo), rows[run.run_id])
-            if time.monotonic() - written > 5.0:
-                write_table(out_dir, _ordered(ensemble, rows))
-                written = time.monotonic()
+            futures[client.submit(execute_run, run.scene, dict(run.overrides), rrd, key=f"run-{run.run_id}")] = run
+        try:
+            for done, future in enumerate(as_completed(futures), start=1):
+                run = futures[future]
+                try:
+                    result = future.result()
+                except Exception as exc:  # the worker died or the task could not run there
+                    error = f"{type(exc).__name__}: {exc}"
+                    result = {"summary": {"scene": run.scene, "error": error}, "error": error}
+                    result.update(wall_seconds=None, worker=None)
+                text = dumps(result["summary"], indent=2, note_key="undefined_values") + "\n"
+                _atomic(out_dir / RUNS / f"{run.name}.json", lambda path: Path(path).write_text(text))  # noqa: B023
+                rrd = f"{RUNS}/{run.name}.rrd" if record and not result["error"] else ""
+                rows[run.run_id] = _row(run, result, f"{RUNS}/{run.name}.json", rrd)
+                if progress:
+                    progress(done, len(todo), rows[run.run_id])
+        finally:
+            write_table(out_dir, _ordered(ensemble, rows))
     return dashboard
 
 
@@ -362,10 +360,11 @@ def _ordered(ensemble: Ensemble, rows: Mapping[str, dict[str, Any]]) -> list[dic
     return mine + [rows[k] for k in sorted(rows) if k not in ids]
 
 
-def _write_text(path: Path, text: str) -> None:
+def _atomic(path: Path, write: Callable[[str], Any]) -> None:
+    # through a temporary file in the same folder, so that an interruption never leaves half a file
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(text)
+        write(str(tmp))
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -400,13 +399,8 @@ def write_table(out_dir: Path, rows: list[dict[str, Any]]) -> None:
             values = [None if v is None else v if isinstance(v, str) else json.dumps(v) for v in values]
         columns[name] = pa.array(values, type=kind)
     table = pa.table(columns)
-    for name, write in ((TABLE, pq.write_table), (CSV, pacsv.write_csv)):
-        tmp = out_dir / f".{name}.{os.getpid()}.tmp"
-        try:
-            write(table, str(tmp))
-            os.replace(tmp, out_dir / name)
-        finally:
-            tmp.unlink(missing_ok=True)
+    _atomic(out_dir / TABLE, lambda path: pq.write_table(table, path))
+    _atomic(out_dir / CSV, lambda path: pacsv.write_csv(table, path))
 
 
 def read_table(out_dir: str | os.PathLike) -> list[dict[str, Any]]:
@@ -426,7 +420,7 @@ def read_table(out_dir: str | os.PathLike) -> list[dict[str, Any]]:
 
 
 # ----------------------------------------------------------------------------------- statistics
-def peak_statistics(peaks: Sequence[float]) -> dict[str, Any]:
+def peak_statistics(peaks: Sequence[float | None]) -> dict[str, Any]:
     """n, mean, standard deviation (n - 1), coefficient of variation, min, max and the two-parameter
     Weibull fit (``scipy.stats.weibull_min`` with loc = 0: ``shape`` m, ``scale`` in the peaks'
     unit) of positive peaks; None where a value needs more data (std: 2 peaks, Weibull: 3 that differ)."""
@@ -492,7 +486,9 @@ def ensemble_statistics(rows: Sequence[Mapping[str, Any]], ensemble: Ensemble) -
     group, the failures, and ``size_effect`` when the size parameter is varied."""
     ok = [r for r in rows if not r.get("error")]
     out: dict[str, Any] = {"scene": ensemble.scene, "quantity": "peak_load", "unit": "N", "runs": len(rows)}
-    out["failed"] = [{"run_id": r["run_id"], "json": r.get("json"), "error": r["error"]} for r in rows if r.get("error")]
+    out["failed"] = [
+        {"run_id": r["run_id"], "json": r.get("json"), "error": r["error"]} for r in rows if r.get("error")
+    ]
     out.update(peak_statistics([r.get("peak_load") for r in ok]))
     out["groups"] = [
         {"group": group, **peak_statistics([r.get("peak_load") for r in members])}

@@ -95,7 +95,9 @@ def plot_peaks(rows: Sequence[Mapping[str, Any]], statistics: Mapping[str, Any],
             span = float(np.ptp(peaks))
             x = np.linspace(max(0.0, float(peaks.min()) - span), float(peaks.max()) + span, 300)
             pdf = weibull_min.pdf(x, weibull["shape"], scale=weibull["scale"])
-            ax.plot(x, pdf, "-", color=color, label=f"Weibull m = {weibull['shape']:.3g}, scale {weibull['scale']:.4g} N")
+            ax.plot(
+                x, pdf, "-", color=color, label=f"Weibull m = {weibull['shape']:.3g}, scale {weibull['scale']:.4g} N"
+            )
     ax.set_title(f"peak loads of {len(ok)} runs", fontsize=9)
     ax.set_xlabel("peak load, N")
     ax.set_ylabel("density, 1/N")
@@ -136,16 +138,13 @@ def plot_size_effect(size_effect: Mapping[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
-def plot_ensemble(
-    out_dir: str | Path, rows: Sequence[Mapping[str, Any]], statistics: Mapping[str, Any]
-) -> list[Path]:
+def plot_ensemble(out_dir: str | Path, rows: Sequence[Mapping[str, Any]], statistics: Mapping[str, Any]) -> list[Path]:
     """Write ``band.png``, ``peaks.png`` and (with ``statistics["size_effect"]``) ``size_effect.png``
     into ``out_dir``; the paths written."""
     out = Path(out_dir)
-    mine = [r for r in rows if r.get("scene") == statistics.get("scene")]
     written = [out / "band.png", out / "peaks.png"]
-    plot_band(out, mine, written[0])
-    plot_peaks(mine, statistics, written[1])
+    plot_band(out, rows, written[0])
+    plot_peaks(rows, statistics, written[1])
     if statistics.get("size_effect"):
         written.append(out / "size_effect.png")
         plot_size_effect(statistics["size_effect"], written[-1])
