@@ -23,6 +23,7 @@ Rows are sorted by (combination, seed): 1 and N workers give the same table but 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import itertools
 import json
 import math
@@ -42,7 +43,7 @@ TABLE, CSV, STATISTICS, RUNS = "ensemble.parquet", "ensemble.csv", "statistics.j
 # the parameter that sets the size D of a geometrically similar series (sigma_N = peak / (thickness D))
 SIZE_KEYS = {"double-edge-notched": "width", "direct-tension": "width", "three-point-bending": "depth"}
 # columns that depend on where and how fast a run went, not on what it computed
-VOLATILE = ("wall_seconds", "worker", "run_seconds", "solver")
+VOLATILE = ("wall_seconds", "worker", "run_seconds")
 _SCHEDULER = re.compile(r"^(tcp|tls|ucx|inproc)://[^\s/:]+(:\d{1,5})?$")
 
 
@@ -198,6 +199,7 @@ def execute_run(scene: str, overrides: Mapping[str, Any], record: str | None = N
     import numba
 
     from latticefrac import scenes
+    from latticefrac.cli import _versions
     from latticefrac.params import as_dict, resolve
 
     numba.set_num_threads(1)
@@ -218,16 +220,16 @@ def execute_run(scene: str, overrides: Mapping[str, Any], record: str | None = N
         error = f"{type(exc).__name__}: {exc}"
         summary.update(error=error, traceback=traceback.format_exc())
     wall = time.perf_counter() - t0
-    summary.update(wall_seconds=wall, threads=numba.get_num_threads())
+    summary.update(wall_seconds=wall, threads=numba.get_num_threads(), versions=_versions())
     return {"summary": plain(summary), "error": error, "wall_seconds": wall, "worker": _worker_name()}
 
 
 def _worker_name() -> str:
-    try:
-        from distributed import get_worker
+    from distributed import get_worker
 
+    try:
         return str(get_worker().name)
-    except (ImportError, ValueError):
+    except ValueError:  # not on a worker
         return "local"
 
 
@@ -236,7 +238,7 @@ def _row(run: Run, out: Mapping[str, Any], json_name: str, rrd: str) -> dict[str
     row: dict[str, Any] = {"run_id": run.run_id, "scene": run.scene, "group": run.group}
     for key, value in run.parameters.items():
         row[key] = json.dumps(value) if isinstance(value, list) else value
-    skip = {"scene", "parameters", "error", "traceback", "wall_seconds", "threads"}
+    skip = {"scene", "error", "traceback", "wall_seconds", "threads"}  # in the row already, or per worker
     for key, value in summary.items():
         if key not in skip and (value is None or isinstance(value, (bool, int, float, str))):
             row[f"{key}_result" if key in run.parameters else key] = value
@@ -328,7 +330,8 @@ def _submit_all(
 
     with _client(*cluster) as client:
         dashboard = str(client.dashboard_link)
-        say(f"Dask dashboard: {dashboard}")
+        served = importlib.util.find_spec("bokeh") is not None  # distributed serves its dashboard with bokeh
+        say(f"Dask dashboard: {dashboard}" + ("" if served else " (not served here: pip install 'bokeh>=3.1')"))
         futures = {}
         for run in todo:
             rrd = str((out_dir / RUNS / f"{run.name}.rrd").resolve()) if record else None
@@ -373,13 +376,10 @@ def _atomic(path: Path, write: Callable[[str], Any]) -> None:
 def _column_type(values: list[Any]) -> Any:
     import pyarrow as pa
 
-    present = [v for v in values if v is not None]
-    if present and all(isinstance(v, bool) for v in present):
-        return pa.bool_()
-    if present and all(isinstance(v, int) and not isinstance(v, bool) for v in present):
-        return pa.int64()
-    if present and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
-        return pa.float64()
+    kinds = {type(v) for v in values if v is not None}
+    for allowed, kind in (({bool}, pa.bool_()), ({int}, pa.int64()), ({int, float}, pa.float64())):
+        if kinds and kinds <= allowed:
+            return kind
     return pa.string()
 
 
@@ -427,8 +427,7 @@ def peak_statistics(peaks: Sequence[float | None]) -> dict[str, Any]:
     import numpy as np
 
     x = np.asarray([p for p in peaks if p is not None and math.isfinite(p)], dtype=float)
-    out: dict[str, Any] = {"n": int(x.size), "mean": None, "std": None, "cv": None, "min": None, "max": None}
-    out["weibull"] = None
+    out: dict[str, Any] = {"n": int(x.size), **dict.fromkeys(("mean", "std", "cv", "min", "max", "weibull"))}
     if x.size == 0:
         return out
     out.update(mean=float(x.mean()), min=float(x.min()), max=float(x.max()))

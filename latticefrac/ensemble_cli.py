@@ -80,7 +80,7 @@ class _RunBar:
             self._task = self._bar.add_task("runs", total=total, status="")
         peak = row.get("peak_load")
         status = f"error: {row['error'][:60]}" if row.get("error") else f"peak {peak:.4g} N" if peak is not None else ""
-        self._bar.update(self._task, completed=done, status=f"{row.get('group', '')} seed {row.get('seed')}: {status}")
+        self._bar.update(self._task, completed=done, status=f"seed {row.get('seed')}: {status}")
 
     def __exit__(self, *exc: object) -> None:
         if self._bar is not None:
