@@ -117,6 +117,7 @@ def test_vary_groups_parameters_together_and_as_a_product():
         {"width": "100", "height": "100", "notch_depth": "10"},
     ]
     assert len(parse_vary(["width,height=50,50;100,100", "tensile_strength=1,2,3"])) == 6
+    assert parse_vary(["depth_divisions=2,4;4,8"]) == [{"depth_divisions": "2,4"}, {"depth_divisions": "4,8"}]
     ensemble = plan(SCENE, seeds="0-1", sets=SMALL, vary=["width,height,notch_depth=50,50,5;100,100,10;200,200,20"])
     assert len(ensemble.runs) == 6 and ensemble.size_key == "width"
     assert [run.order for run in ensemble.runs][:3] == [(0, 0), (0, 1), (1, 0)]
