@@ -86,7 +86,7 @@ def test_every_declared_viewer_loads_and_every_user_is_declared(declared):
     assert viewers.available() == tuple(sorted(DECLARED))
     figures_named = {s.figure for s in registry().values() if s.figure is not None}
     assert figures_named == {"zero_energy_modes", "uniaxial", "beam_convergence", "three_point_bending"}
-    assert figures_named | {"render", "render_curve"} == set(DECLARED)
+    assert figures_named | {"render", "render_curve", "ensemble"} == set(DECLARED)
     for name in DECLARED:
         assert callable(viewers.viewer(name))
 
