@@ -400,10 +400,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="as JSON")
     p.set_defaults(func=cmd_inspect)
     from latticefrac.calibrate_cli import add_calibrate_parser
-
-    add_calibrate_parser(sub)
     from latticefrac.ensemble_cli import add_parser as add_ensemble_parser
 
+    add_calibrate_parser(sub)
     add_ensemble_parser(sub)
     p = sub.add_parser("warmup", help="compile the kernels (cached on disk for later starts)")
     p.set_defaults(func=cmd_warmup)
