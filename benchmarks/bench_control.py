@@ -118,7 +118,7 @@ def main() -> None:
     info, before = machine(), load_average()
     t0 = time.perf_counter()
     for control in ("displacement", "dissipation", "events"):  # JIT warm-up of every path
-        run_scene("tension-fracture", {"steps": 5, "control": control, "teeth": 5})
+        run_scene("tension-fracture", {"steps": 5, "control": control, **({"teeth": 5} if control == "events" else {})})
     warm = time.perf_counter() - t0
     log(f"warm-up {warm:.1f} s")
     bar_rows, panel_rows = [], []
