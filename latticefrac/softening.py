@@ -71,7 +71,8 @@ def _check_positive(name: str, value: object) -> None:
 class SofteningLaw:
     """The base of every law: f_n (MPa), G_f (N/mm) and the opening measure of the law's w.
     Openings w, w0 and kappa are in mm and broadcast against each other; ``strength`` (MPa,
-    broadcast against w) replaces f_n where elements are weaker or stronger, while G_f stays."""
+    broadcast against w) replaces f_n where elements are weaker or stronger, ``toughness``
+    (N/mm, broadcast likewise) replaces G_f (a random field of both: ``latticefrac.fields``)."""
 
     tensile_strength: float  # f_n, MPa
     fracture_energy: float  # G_f, N/mm
@@ -89,31 +90,42 @@ class SofteningLaw:
         """Where the law's x = 0 lies on the jump axis (mm)."""
         return w0 if self.opening is OpeningMeasure.FROM_ONSET else 0.0
 
-    def envelope(self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def envelope(
+        self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Traction (MPa) on the softening branch at opening w >= w0."""
         raise NotImplementedError
 
-    def work_to(self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def work_to(
+        self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Integral of the envelope from w0 to w (N/mm)."""
         raise NotImplementedError
 
     def _strength(self, strength: ArrayLike | None) -> Any:
         return self.tensile_strength if strength is None else strength
 
-    def dissipated(self, kappa: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def _toughness(self, toughness: ArrayLike | None) -> Any:
+        return self.fracture_energy if toughness is None else toughness
+
+    def dissipated(
+        self, kappa: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Energy per facet area (N/mm) dissipated in the normal spring when the largest opening
         reached is kappa: the work along the envelope minus what the secant still stores."""
         kappa = np.asarray(kappa, dtype=float)
         cracked = kappa > w0
         k = np.where(cracked, kappa, w0)
-        work = 0.5 * self._strength(strength) * w0 + self.work_to(k, w0, strength)
-        stored = 0.5 * self.envelope(k, w0, strength) * k
+        work = 0.5 * self._strength(strength) * w0 + self.work_to(k, w0, strength, toughness)
+        stored = 0.5 * self.envelope(k, w0, strength, toughness) * k
         return np.where(cracked, work - stored, 0.0)
 
-    def separation_work(self, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def separation_work(
+        self, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Work per area (N/mm) to open a facet fully: the elastic branch plus the whole
         softening branch."""
-        return 0.5 * self._strength(strength) * w0 + self.work_to(np.inf, w0, strength)
+        return 0.5 * self._strength(strength) * w0 + self.work_to(np.inf, w0, strength, toughness)
 
     def critical_opening(self, w0: ArrayLike, fraction: float = 1e-6) -> Any:
         """Opening (mm) at which the traction has fallen to ``fraction`` of the strength f_n."""
@@ -124,14 +136,18 @@ class SofteningLaw:
 class ExponentialSoftening(SofteningLaw):
     """sigma(w) = f_n exp(-f_n w / G_f), eq. (22)."""
 
-    def envelope(self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def envelope(
+        self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Traction (MPa) at opening w >= w0, eq. (22)."""
-        f, g = self._strength(strength), self.fracture_energy
+        f, g = self._strength(strength), self._toughness(toughness)
         return f * np.exp(-f * self._measure(np.asarray(w, dtype=float), w0) / g)
 
-    def work_to(self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def work_to(
+        self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Integral of the envelope from w0 to w (N/mm)."""
-        f, g = self._strength(strength), self.fracture_energy
+        f, g = self._strength(strength), self._toughness(toughness)
         a = np.exp(-f * self._measure(w0, w0) / g)
         b = np.exp(-f * self._measure(np.asarray(w, dtype=float), w0) / g)
         return g * (a - b)
@@ -145,16 +161,20 @@ class ExponentialSoftening(SofteningLaw):
 class LinearSoftening(SofteningLaw):
     """sigma(w) = f_n (1 - w / w_c), w_c = 2 G_f / f_n, zero beyond w_c."""
 
-    def envelope(self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def envelope(
+        self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Traction (MPa) at opening w >= w0."""
         f = self._strength(strength)
-        wc = 2.0 * self.fracture_energy / f
+        wc = 2.0 * self._toughness(toughness) / f
         return f * np.clip(1.0 - self._measure(np.asarray(w, dtype=float), w0) / wc, 0.0, None)
 
-    def work_to(self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def work_to(
+        self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Integral of the envelope from w0 to w (N/mm)."""
         f = self._strength(strength)
-        wc = 2.0 * self.fracture_energy / f
+        wc = 2.0 * self._toughness(toughness) / f
 
         def primitive(x: np.ndarray) -> np.ndarray:
             x = np.clip(self._measure(x, w0), None, wc)
@@ -201,25 +221,29 @@ class BilinearSoftening(SofteningLaw):
         s, k = self.knee_stress, self.knee_opening
         return k + (2.0 - k * (1.0 + s)) / s
 
-    def _branches(self, f: Any) -> tuple[Any, Any]:
-        """w1 and w_c (mm) for strength f."""
-        unit = self.fracture_energy / f
+    def _branches(self, f: Any, g: Any = None) -> tuple[Any, Any]:
+        """w1 and w_c (mm) for strength f (and toughness g, N/mm; None: G_f)."""
+        unit = self._toughness(g) / f
         return self.knee_opening * unit, self.critical_ratio * unit
 
-    def envelope(self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def envelope(
+        self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Traction (MPa) at opening w >= w0."""
         f = self._strength(strength)
-        w1, wc = self._branches(f)
+        w1, wc = self._branches(f, toughness)
         x = self._measure(np.asarray(w, dtype=float), w0)
         s = self.knee_stress
         first = 1.0 - (1.0 - s) * x / w1
         second = s * np.clip((wc - x) / (wc - w1), 0.0, None)
         return f * np.where(x < w1, first, second)
 
-    def work_to(self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None) -> np.ndarray:
+    def work_to(
+        self, w: ArrayLike, w0: ArrayLike, strength: ArrayLike | None = None, toughness: ArrayLike | None = None
+    ) -> np.ndarray:
         """Integral of the envelope from w0 to w (N/mm)."""
         f = self._strength(strength)
-        w1, wc = self._branches(f)
+        w1, wc = self._branches(f, toughness)
         s = self.knee_stress
 
         def primitive(w_: np.ndarray) -> np.ndarray:

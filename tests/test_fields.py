@@ -205,4 +205,58 @@ def test_direct_tension_with_a_field_runs_and_records_it(tmp_path):
     assert not np.array_equal(other.strength_factor, problem.strength_factor)
     uniform = dataclasses.replace(p, strength_cov=0.0, field_seed=1)
     assert panel_problem(uniform).strength_factor is None
-    assert field_summary(uniform, problem.lattice) == {"strength_cov": 0.0, "uniform": True}
+    assert field_summary(uniform, problem.lattice) == {"strength_cov": 0.0, "toughness_cov": 0.0, "uniform": True}
+    tough = dataclasses.replace(p, toughness_cov=0.3)
+    path = tmp_path / "tough.rrd"
+    problem = scene.run(tough, observers=[RerunRecorder(path)]).arrays["problem"]
+    run = read_rrd(path)
+    np.testing.assert_array_equal(run.toughness_factor, problem.toughness_factor)
+    np.testing.assert_array_equal(run.strength_factor, problem.strength_factor)
+
+
+# ---------------------------------------------------------------- G_f per Gauss point (toughness)
+@pytest.mark.parametrize("name", ["exponential", "linear", "bilinear", "fib2010"])
+def test_a_law_with_a_toughness_array_is_the_law_of_that_fracture_energy(name):
+    from latticefrac.softening import make_law
+
+    law, tough = make_law(name, 2.0, 0.01), make_law(name, 2.0, 0.025)
+    w0 = np.full(50, 1e-4)
+    w = w0 * np.geomspace(1.0, 500.0, 50)
+    g = np.full(50, 0.025)
+    np.testing.assert_allclose(law.envelope(w, w0, None, g), tough.envelope(w, w0), rtol=1e-14)
+    np.testing.assert_allclose(law.work_to(w, w0, None, g), tough.work_to(w, w0), rtol=1e-14)
+    np.testing.assert_allclose(law.dissipated(w, w0, None, g), tough.dissipated(w, w0), rtol=1e-14)
+    np.testing.assert_allclose(law.separation_work(w0, None, g), tough.separation_work(w0), rtol=1e-14)
+    np.testing.assert_array_equal(law.envelope(w, w0, None, None), law.envelope(w, w0))
+
+
+@pytest.mark.parametrize("control", ["displacement", "events"])
+def test_a_toughness_factor_of_two_equals_twice_the_fracture_energy(control):
+    from latticefrac.fracture import execute
+
+    p = TensionParams(steps=40, final_displacement=0.02)
+    problem, _, _ = tension_problem(p)
+    doubled, _, _ = tension_problem(dataclasses.replace(p, fracture_energy=2 * p.fracture_energy))
+    factor = dataclasses.replace(problem, toughness_factor=np.full(problem.lattice.n_elements, 2.0))
+    options = {"teeth": 20} if control == "events" else {}
+    a, _, _ = execute(factor, "auto", control=control, control_options=options)
+    b, _, _ = execute(doubled, "auto", control=control, control_options=options)
+    assert len(a) == len(b) > 10
+    np.testing.assert_allclose([s.load for s in a], [s.load for s in b], rtol=1e-9, atol=1e-12)
+    assert a[-1].dissipated_energy == pytest.approx(b[-1].dissipated_energy, rel=1e-9)
+
+
+def test_toughness_field_comes_from_the_strength_fields_draw_and_is_checked():
+    p = DirectTensionParams(min_distance=6.0, strength_cov=0.2, toughness_cov=0.3, field_seed=4)
+    problem = panel_problem(p)
+    sf, tf = np.log(problem.strength_factor), np.log(problem.toughness_factor)
+    assert np.corrcoef(sf.ravel(), tf.ravel())[0, 1] > 0.9999  # one Gaussian draw, two lognormal marginals
+    assert tf.std() > sf.std()
+    summary = field_summary(p, problem.lattice)
+    assert summary["toughness_cov"] == 0.3 and summary["toughness_sample"]["mean"] == pytest.approx(1.0, abs=0.2)
+    only = panel_problem(DirectTensionParams(min_distance=6.0, toughness_cov=0.2))
+    assert only.strength_factor is None and only.toughness_factor.shape == (only.lattice.n_elements, 2)
+    with pytest.raises(InputError, match="toughness_factor must be > 0"):
+        dataclasses.replace(problem, toughness_factor=-problem.toughness_factor)
+    with pytest.raises(InputError, match="applies to a random field only"):
+        DirectTensionParams(field_seed=3)

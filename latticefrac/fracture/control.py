@@ -126,7 +126,8 @@ class DissipationConstraint:
         unit = state.opening(jump).ravel() / lam  # openings at lambda = 1, (m g,)
         floor = np.maximum(base.ravel(), state.w0.ravel())
         area, w0, strength = state.area.ravel(), state.w0.ravel(), state.strength.ravel()
-        at_base = area * law.dissipated(base.ravel(), w0, strength)
+        toughness = None if state.toughness is None else state.toughness.ravel()
+        at_base = area * law.dissipated(base.ravel(), w0, strength, toughness)
         live = np.flatnonzero(unit > 0)
         if len(live) == 0:
             raise ControlExhaustedError("no Gauss point opens under the load: nothing left to dissipate")
@@ -134,7 +135,8 @@ class DissipationConstraint:
 
         def excess(s: float, points: np.ndarray, fixed: float) -> float:
             kappa = np.maximum(floor[points], s * unit[points])
-            return float(np.sum(area[points] * law.dissipated(kappa, w0[points], strength[points]))) + fixed
+            tough = None if toughness is None else toughness[points]
+            return float(np.sum(area[points] * law.dissipated(kappa, w0[points], strength[points], tough))) + fixed
 
         low = float(np.min(reach))
         everything = float(np.sum(at_base)) - self.target

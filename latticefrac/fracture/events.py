@@ -43,7 +43,7 @@ from latticefrac import assembly, elastic, elements
 from latticefrac.constraints import Supports, underconstrained_groups
 from latticefrac.dofs import rigid_body_modes
 from latticefrac.errors import InputError, LatticeFracError, SolverError
-from latticefrac.fracture.problem import FractureProblem, StepResult, local_strength, onset_openings
+from latticefrac.fracture.problem import FractureProblem, StepResult, local_strength, local_toughness, onset_openings
 from latticefrac.fracture.sawtooth import check_teeth, sawtooth
 from latticefrac.gauges import attach
 from latticefrac.problem import Problem
@@ -121,9 +121,8 @@ class EventState:
         length = np.broadcast_to(geo.length[:, None], w0.shape)
         self.floor = problem.options.residual_ratio
         mat = problem.material
-        self.teeth = sawtooth(
-            problem.law, w0, local_strength(problem, w0.shape), length, mat.normal_modulus, teeth, self.floor
-        )
+        strength, toughness = local_strength(problem, w0.shape), local_toughness(problem, w0.shape)
+        self.teeth = sawtooth(problem.law, w0, strength, length, mat.normal_modulus, teeth, self.floor, toughness)
         self.tooth = np.zeros(w0.size, dtype=np.int64)  # flat Gauss point -> its current tooth
         self.ratio = np.ones(w0.shape)
         self.area = (geo.weight_factor * geo.length[:, None]).ravel()  # t h w_i / 2, mm^2

@@ -53,20 +53,18 @@ def uniform_targets(final: float, steps: int) -> np.ndarray:
     return final * np.arange(1, steps + 1) / steps
 
 
-def _strength_factor(values: ArrayLike, lat: Lattice, gauss_points: int) -> np.ndarray:
-    """``values`` as a positive finite factor of shape (m,) or (m, g)."""
+def _strength_factor(values: ArrayLike, lat: Lattice, gauss_points: int, name: str = "strength_factor") -> np.ndarray:
+    """``values`` as a positive finite factor of shape (m,) or (m, g), named ``name`` in errors."""
     m = lat.n_elements
-    sf = finite_array(values, "strength_factor", "-")
+    sf = finite_array(values, name, "-")
     if sf.shape not in ((m,), (m, gauss_points)):
         raise InputError(
-            f"strength_factor must have shape ({m},) per element or ({m}, {gauss_points}) per Gauss point, "
-            f"got {sf.shape}"
+            f"{name} must have shape ({m},) per element or ({m}, {gauss_points}) per Gauss point, got {sf.shape}"
         )
     if not (sf > 0).all():
         bad = np.flatnonzero((sf <= 0).reshape(m, -1).any(axis=1))
         raise InputError(
-            f"strength_factor must be > 0 per element (and Gauss point): elements {_show(bad)} have "
-            f"{sf[bad[:8]].tolist()}"
+            f"{name} must be > 0 per element (and Gauss point): elements {_show(bad)} have {sf[bad[:8]].tolist()}"
         )
     return sf
 
@@ -79,7 +77,7 @@ class FractureProblem:
     imposed displacement lambda times ``load_pattern`` (ones by default); targets: the imposed
     displacements of the steps (mm), any sequence (unloading allowed); strength_factor scales
     f_n per element (m,) (a weakened layer) or per element and Gauss point (m, g) (a random
-    field, ``latticefrac.fields``), None for uniform strength.
+    field, ``latticefrac.fields``), None for uniform strength; toughness_factor likewise scales G_f.
     The load is the work-conjugate of lambda: sum of reactions on loaded_dofs x load_pattern (N).
     shear_coupling: how the shear springs soften (``vocabulary.ShearCoupling``): "paper" (the
     default, Section 4.1) or "coupled" (one effective opening bounds the energy of normal and
@@ -101,6 +99,7 @@ class FractureProblem:
     gauss_points: int = 2
     load_pattern: np.ndarray | None = None
     strength_factor: np.ndarray | None = None
+    toughness_factor: np.ndarray | None = None
     options: SecantOptions = field(default_factory=SecantOptions)
     shear_coupling: ShearCoupling = ShearCoupling.PAPER
     model: LatticeModel = LatticeModel.SPRINGS
@@ -132,6 +131,9 @@ class FractureProblem:
             object.__setattr__(self, "load_pattern", pattern)
         if self.strength_factor is not None:
             object.__setattr__(self, "strength_factor", _strength_factor(self.strength_factor, lat, self.gauss_points))
+        if self.toughness_factor is not None:
+            toughness = _strength_factor(self.toughness_factor, lat, self.gauss_points, "toughness_factor")
+            object.__setattr__(self, "toughness_factor", toughness)
         object.__setattr__(self, "platens", tuple(self.platens))
         check_platens(self.platens, lat.n_nodes, np.concatenate([self.fixed.dofs, loaded]))
         if not isinstance(self.gauges, Mapping):
@@ -256,6 +258,16 @@ def local_strength(problem: FractureProblem, shape: tuple[int, ...]) -> np.ndarr
     return np.broadcast_to(problem.law.tensile_strength * factor, shape).copy()
 
 
+def local_toughness(problem: FractureProblem, shape: tuple[int, ...]) -> np.ndarray | None:
+    """G_f per element and Gauss point (m, g), N/mm: the law's G_f times ``toughness_factor``;
+    None without one (the law's own G_f everywhere)."""
+    tf = problem.toughness_factor
+    if tf is None:
+        return None
+    factor = np.asarray(tf, float) if np.ndim(tf) == 2 else np.asarray(tf, float)[:, None]
+    return np.broadcast_to(problem.law.fracture_energy * factor, shape).copy()
+
+
 def onset_openings(problem: FractureProblem, geometry: ElementGeometry) -> np.ndarray:
     """w0 = f_n L / E_n per element and Gauss point (m, g), mm."""
     strength = local_strength(problem, geometry.r1.shape)
@@ -293,11 +305,14 @@ def check_element_size(problem: FractureProblem, geometry: ElementGeometry | Non
 
         geometry = build_element_geometry(problem.lattice, problem.gauss_points)
     limit = admissible_element_length(problem.law, problem.material)
-    sf = problem.strength_factor
-    # with a factor per Gauss point, the strongest one stores the most at onset: it may snap back
-    factor = 1.0 if sf is None else np.asarray(sf) if np.ndim(sf) == 1 else np.asarray(sf).max(axis=1)
-    # a weaker element stores less at onset: compare L f^2 against limit f_n^2
-    too_long = np.flatnonzero(geometry.length * factor**2 > limit)
+    # a weaker element stores less at onset, a tougher one dissipates more: the admissible length
+    # scales with G / f^2, so compare L (f / f_n)^2 / (G / G_f) against the limit, at the worst Gauss point
+    shape = geometry.r1.shape
+    sf, tf = problem.strength_factor, problem.toughness_factor
+    strength = np.ones(shape) if sf is None else np.broadcast_to(np.asarray(sf).reshape(shape[0], -1), shape)
+    toughness = np.ones(shape) if tf is None else np.broadcast_to(np.asarray(tf).reshape(shape[0], -1), shape)
+    factor = (strength**2 / toughness).max(axis=1)
+    too_long = np.flatnonzero(geometry.length * factor > limit)
     if len(too_long) == 0:
         return None
     return (

@@ -70,11 +70,13 @@ def check_teeth(teeth: object) -> int:
     return int(teeth)
 
 
-def _tail_opening(law: SofteningLaw, w0: np.ndarray, strength: np.ndarray, start: np.ndarray) -> np.ndarray:
+def _tail_opening(
+    law: SofteningLaw, w0: np.ndarray, strength: np.ndarray, start: np.ndarray, toughness: np.ndarray | None
+) -> np.ndarray:
     """An opening (p,) mm beyond which the envelope is below TAIL x its value at onset."""
-    w = w0 + law.fracture_energy / strength
+    w = w0 + (law.fracture_energy if toughness is None else toughness) / strength
     for _ in range(200):
-        high = law.envelope(w, w0, strength) > TAIL * start
+        high = law.envelope(w, w0, strength, toughness) > TAIL * start
         if not high.any():
             return w
         w = np.where(high, w0 + 2.0 * (w - w0), w)
@@ -82,15 +84,21 @@ def _tail_opening(law: SofteningLaw, w0: np.ndarray, strength: np.ndarray, start
 
 
 def _states(
-    law: SofteningLaw, w0: np.ndarray, strength: np.ndarray, length: np.ndarray, modulus: float, teeth: int
+    law: SofteningLaw,
+    w0: np.ndarray,
+    strength: np.ndarray,
+    length: np.ndarray,
+    modulus: float,
+    teeth: int,
+    toughness: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Law states kappa_1 .. kappa_{N-1} (p, N - 1), mm, spaced evenly in s (module docstring),
     and s_total (p,)."""
-    start = law.envelope(w0, w0, strength)
-    end = _tail_opening(law, w0, strength, start)
+    start = law.envelope(w0, w0, strength, toughness)
+    end = _tail_opening(law, w0, strength, start, toughness)
     # log-spaced: the secant ratio falls fastest just after onset
     grid = w0[:, None] * (end / w0)[:, None] ** np.linspace(0.0, 1.0, GRID)[None, :]
-    stress = law.envelope(grid, w0[:, None], strength[:, None])
+    stress = law.envelope(grid, w0[:, None], strength[:, None], None if toughness is None else toughness[:, None])
     ratio = stress * length[:, None] / (modulus * grid)
     step = 0.5 * (ratio[:, 1:] + ratio[:, :-1]) * np.diff(grid, axis=1) / w0[:, None]
     step += np.abs(np.diff(stress, axis=1)) / strength[:, None]
@@ -112,26 +120,32 @@ def sawtooth(
     normal_modulus: float,
     teeth: int,
     floor: float,
+    toughness: np.ndarray | None = None,
 ) -> SawTooth:
     """The energy-equivalent saw-tooth (module docstring) of p Gauss points with onset openings
-    w0 (p,) mm, strengths f_n (p,) MPa and member lengths L (p,) mm, E_n in MPa, ``teeth`` N >= 1
-    and the last state's ratio ``floor`` (``SecantOptions.residual_ratio``)."""
+    w0 (p,) mm, strengths f_n (p,) MPa and member lengths L (p,) mm, E_n in MPa, ``teeth`` N >= 1,
+    the last state's ratio ``floor`` (``SecantOptions.residual_ratio``) and the fracture energies
+    ``toughness`` (p,) N/mm (None: the law's G_f)."""
     teeth = check_teeth(teeth)
     w0, strength, length = (np.asarray(a, dtype=float).ravel() for a in (w0, strength, length))
+    if toughness is not None:
+        toughness = np.asarray(toughness, dtype=float).ravel()
     p = len(w0)
     ratio = np.empty((p, teeth + 1))
     dissipated = np.empty((p, teeth + 1))
     ripple = np.empty(p)
     ratio[:, 0], dissipated[:, 0] = 1.0, 0.0
-    ratio[:, -1], dissipated[:, -1] = floor, law.separation_work(w0, strength)
+    ratio[:, -1], dissipated[:, -1] = floor, law.separation_work(w0, strength, toughness)
     for lo in range(0, p, CHUNK):
         part = slice(lo, min(lo + CHUNK, p))
-        kappa, total = _states(law, w0[part], strength[part], length[part], normal_modulus, teeth)
+        tough = None if toughness is None else toughness[part]
+        kappa, total = _states(law, w0[part], strength[part], length[part], normal_modulus, teeth, tough)
         ripple[part] = total / teeth
         if teeth > 1:
-            env = law.envelope(kappa, w0[part, None], strength[part, None])
+            column = None if tough is None else tough[:, None]
+            env = law.envelope(kappa, w0[part, None], strength[part, None], column)
             ratio[part, 1:-1] = np.maximum(env * length[part, None] / (normal_modulus * kappa), floor)
-            dissipated[part, 1:-1] = law.dissipated(kappa, w0[part, None], strength[part, None])
+            dissipated[part, 1:-1] = law.dissipated(kappa, w0[part, None], strength[part, None], column)
     drop = ratio[:, :-1] - ratio[:, 1:]
     gain = np.diff(dissipated, axis=1)
     if not ((drop > 0).all() and (gain >= 0).all()):

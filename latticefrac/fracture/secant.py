@@ -27,7 +27,13 @@ from latticefrac.dofs import rigid_body_modes
 from latticefrac.elements import ElementGeometry
 from latticefrac.errors import InputError, SolverError
 from latticefrac.fracture.control import Constraint
-from latticefrac.fracture.problem import FractureProblem, check_element_size, local_strength, onset_openings
+from latticefrac.fracture.problem import (
+    FractureProblem,
+    check_element_size,
+    local_strength,
+    local_toughness,
+    onset_openings,
+)
 from latticefrac.homogeneous import Preconditioner
 from latticefrac.problem import Problem
 from latticefrac.softening import effective_opening
@@ -221,6 +227,7 @@ class SecantState:
         self.size_warning = check_element_size(problem, self.geometry)
         self.w0 = onset_openings(problem, self.geometry)
         self.strength = local_strength(problem, self.w0.shape)
+        self.toughness = local_toughness(problem, self.w0.shape)  # None: the law's G_f everywhere
         self.gauss_length = np.broadcast_to(self.geometry.length[:, None], self.w0.shape).ravel().copy()
         self.area = self.geometry.weight_factor * self.geometry.length[:, None]  # t h w_i / 2, mm^2
         shape = self.w0.shape
@@ -272,7 +279,10 @@ class SecantState:
         """r at openings kappa (any shape, beyond onset) of the flat Gauss points ``points``
         (kappa.shape[0],)."""
         pick = (slice(None),) + (None,) * (kappa.ndim - 1)
-        envelope = self.problem.law.envelope(kappa, self.w0.ravel()[points][pick], self.strength.ravel()[points][pick])
+        toughness = None if self.toughness is None else self.toughness.ravel()[points][pick]
+        envelope = self.problem.law.envelope(
+            kappa, self.w0.ravel()[points][pick], self.strength.ravel()[points][pick], toughness
+        )
         return np.maximum(
             envelope * self.gauss_length[points][pick] / (self.problem.material.normal_modulus * kappa), self.floor
         )
@@ -474,5 +484,6 @@ class SecantState:
         self.previous = (self.control_value, self.kappa)
         self.u, self.kappa, self.ratio, self.lam, self.load = u, kappa, ratio, lam, load
         self.control_value = lam if control_value is None else control_value
-        self.law_dissipation = float(np.sum(self.area * self.problem.law.dissipated(kappa, self.w0, self.strength)))
+        dissipated = self.problem.law.dissipated(kappa, self.w0, self.strength, self.toughness)
+        self.law_dissipation = float(np.sum(self.area * dissipated))
         return reactions

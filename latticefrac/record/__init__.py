@@ -108,6 +108,7 @@ class RecordedRun:
     control_quantity: str = DEFAULT_CONTROL[1]
     control_unit: str = DEFAULT_CONTROL[2]
     strength_factor: np.ndarray | None = None
+    toughness_factor: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if len(self.control_value) == 0 and len(self.imposed_displacement):
@@ -186,12 +187,12 @@ def raw_field(result: StepResult, name: str) -> np.ndarray:
     return np.asarray({"damage": result.damage, "stress": result.stress}[name])
 
 
-def strength_factor_of(problem: FractureProblem) -> np.ndarray | None:
-    """The problem's f_n factor as (m, g) float64 (a per-element one repeated over the Gauss
-    points), or None for uniform strength."""
+def strength_factor_of(problem: FractureProblem, name: str = "strength_factor") -> np.ndarray | None:
+    """The problem's f_n factor (``name`` "toughness_factor": its G_f factor) as (m, g) float64
+    (a per-element one repeated over the Gauss points), or None where it is uniform."""
     import numpy as np
 
-    sf = problem.strength_factor
+    sf = getattr(problem, name)
     if sf is None:
         return None
     shape = (problem.lattice.n_elements, problem.gauss_points)
@@ -254,4 +255,5 @@ def recorded_run_from_steps(
         quantity,
         unit,
         strength_factor_of(problem),
+        strength_factor_of(problem, "toughness_factor"),
     )

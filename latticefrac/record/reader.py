@@ -44,6 +44,7 @@ from latticefrac.record.schema import (
     META_KEYS,
     STRENGTH_FIELD,
     TIMELINE_STEP,
+    TOUGHNESS_FIELD,
     field_shape,
 )
 
@@ -271,6 +272,7 @@ def _read(path: str | os.PathLike, with_fields: bool = True) -> tuple[RecordedRu
         quantity,
         unit,
         _strength(ent, m, g),
+        _strength(ent, m, g, TOUGHNESS_FIELD),
     )
     extra = {
         "meta": meta,
@@ -288,9 +290,10 @@ def _read(path: str | os.PathLike, with_fields: bool = True) -> tuple[RecordedRu
     return run, extra
 
 
-def _strength(ent: _Entities, m: int, g: int) -> np.ndarray | None:
-    """The static f_n factor (m, g) float64, None if the recording has none."""
-    value = ent.static(ENTITY.strength, STRENGTH_FIELD)
+def _strength(ent: _Entities, m: int, g: int, name: str = STRENGTH_FIELD) -> np.ndarray | None:
+    """The static f_n factor (``name`` TOUGHNESS_FIELD: the G_f factor) (m, g) float64, None if
+    the recording has none."""
+    value = ent.static(ENTITY.strength, name)
     return None if value is None else _to_numpy(value, np.float64).reshape(m, g)
 
 

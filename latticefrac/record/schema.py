@@ -23,6 +23,9 @@ STRENGTH_FIELD = "strength_factor"
 """The static raw field of f_n factors (m, g) per element and Gauss point (1: the law's f_n), float64,
 at ENTITY.strength: written once (it does not change over a run) when the problem has a strength
 factor (a weak layer, a random field); drawn as the colour layer ENTITY.strength_layer."""
+TOUGHNESS_FIELD = "toughness_factor"
+"""The static raw field of G_f factors (m, g), float64, beside STRENGTH_FIELD at ENTITY.strength,
+written when the problem has a toughness factor."""
 
 # what colours the particles: name -> (the raw field it is derived from, colour-bar label)
 COLOR_FIELDS: dict[str, tuple[str, str]] = {

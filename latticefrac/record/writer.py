@@ -72,6 +72,7 @@ from latticefrac.record.schema import (
     STRENGTH_FIELD,
     TIMELINE_NM,
     TIMELINE_STEP,
+    TOUGHNESS_FIELD,
     UNITS,
     VERSION,
     control_meta,
@@ -323,6 +324,10 @@ class RerunRecorder:
             every=self.every,
             crack_threshold=self.crack_threshold,
         )
+        toughness = strength_factor_of(problem, "toughness_factor")
+        if toughness is not None:
+            s.log(ENTITY.strength, rr.AnyValues(**{TOUGHNESS_FIELD: pa.array(toughness.reshape(-1))}), static=True)
+            info += f"\n\nG_f factor per Gauss point: `{TOUGHNESS_FIELD}` at `{ENTITY.strength}`.\n"
         factor = strength_factor_of(problem)
         if factor is not None:
             s.log(ENTITY.strength, rr.AnyValues(**{STRENGTH_FIELD: pa.array(factor.reshape(-1))}), static=True)

@@ -47,9 +47,11 @@ def _problem(
     given), law, Gauss points and numerics, the uniform targets ``final_displacement / steps``
     (the scene's own fields), its platens and gauges, and ``options`` for ``SecantOptions``.
     strength_factor (m,): the scene's own (a weak layer), times the f_n field at the Gauss
-    points (``strength_field``) when strength_cov > 0."""
+    points (``strength_field``) when strength_cov > 0; the G_f factor from the same draw when
+    toughness_cov > 0."""
     targets = fracture.uniform_targets(p.final_displacement, p.steps)
     drawn = strength_field(p, lattice)
+    toughness = strength_field(p, lattice, "toughness_cov")
     if drawn is not None:
         strength_factor = drawn if strength_factor is None else np.asarray(strength_factor, float)[:, None] * drawn
     return fracture.FractureProblem(
@@ -62,6 +64,7 @@ def _problem(
         p.gauss_points,
         load_pattern=load_pattern,
         strength_factor=strength_factor,
+        toughness_factor=toughness,
         options=p.secant_options(**options),
         shear_coupling=p.shear_coupling,
         model=p.model,
@@ -71,11 +74,11 @@ def _problem(
     )
 
 
-def strength_field(p: FractureMaterialParams, lattice: Lattice) -> np.ndarray | None:
-    """The f_n factor (m, g) of the parameters' random field (``p.random_field``) at the Gauss
-    points of the lattice's facets, its correlation length the mean element length (mm) when
-    correlation_length is 0; None when strength_cov is 0."""
-    field = p.random_field(_mean_element_length(lattice))
+def strength_field(p: FractureMaterialParams, lattice: Lattice, cov: str = "strength_cov") -> np.ndarray | None:
+    """The f_n factor (m, g) of the parameters' random field (``p.random_field``; ``cov``
+    "toughness_cov": the G_f factor) at the Gauss points of the lattice's facets, its correlation
+    length the mean element length (mm) when correlation_length is 0; None when that cov is 0."""
+    field = p.random_field(_mean_element_length(lattice), cov)
     return None if field is None else fields.sample_at_gauss_points(field, lattice, p.gauss_points)
 
 
@@ -89,12 +92,17 @@ def field_summary(p: FractureMaterialParams, lattice: Lattice) -> dict[str, Any]
     mm, and the model's correlation at that lag) and the sample statistics of the field drawn
     at the Gauss points (mean, cov, min, max; drawn again: the same seed gives the same field; the
     field alone, not times the scene's own factor such as the bar's weak layer)."""
-    field = p.random_field(_mean_element_length(lattice))
+    field = p.random_field(_mean_element_length(lattice)) or p.random_field(
+        _mean_element_length(lattice), "toughness_cov"
+    )
     if field is None:
-        return {"strength_cov": 0.0, "uniform": True}
+        return {"strength_cov": 0.0, "toughness_cov": 0.0, "uniform": True}
     drawn = fields.sample_at_gauss_points(field, lattice, p.gauss_points)
+    tough = strength_field(p, lattice, "toughness_cov")
     return {
-        "strength_cov": field.cov,
+        "strength_cov": p.strength_cov,
+        "toughness_cov": p.toughness_cov,
+        "toughness_sample": fields.field_statistics(tough) if tough is not None else None,
         "correlation_length": field.correlation_length,
         "correlation_length_from": "correlation_length" if p.correlation_length else "mean element length",
         "field_seed": field.seed,
@@ -102,7 +110,7 @@ def field_summary(p: FractureMaterialParams, lattice: Lattice) -> dict[str, Any]
         "model": field.model,
         "model_correlation_at_length": float(field.correlation(field.correlation_length)),
         "gauss_points": int(drawn.size),
-        "sample": fields.field_statistics(drawn),
+        "sample": fields.field_statistics(drawn) if p.strength_cov else None,
         "library": "gstools.SRF (len_scale = correlation_length)",
     }
 

@@ -27,8 +27,8 @@ LAW_NAMES = ("exponential", "linear", "bilinear", "fib2010")  # softening.LAWS (
 FIELD_MARGINALS = ("lognormal", "gaussian", "weibull")  # fields.MARGINALS (tests/test_fields.py)
 FIELD_MODELS = ("gaussian", "exponential", "matern")  # fields.MODELS (tests/test_fields.py)
 FIELD_PARAMETERS = ("correlation_length", "field_seed", "field_marginal", "field_model")
-"""The parameters of the f_n field besides strength_cov: refused away from their defaults when
-strength_cov is 0 (they would be ignored silently)."""
+"""The parameters of the random field besides strength_cov and toughness_cov: refused away from
+their defaults when both are 0 (they would be ignored silently)."""
 
 
 def check_selectors(text: str) -> dict[str, Any]:
@@ -164,6 +164,9 @@ class FractureMaterialParams(Params):
     correlation_length: float = param(
         0.0, "correlation length of the f_n field, mm (GSTools len_scale; 0: the lattice's mean element length)"
     )
+    toughness_cov: float = param(
+        0.0, "coefficient of variation of G_f at the Gauss points, from the f_n field's own draw (0: uniform G_f)"
+    )
     field_seed: int = param(1, "random seed of the f_n field")
     field_marginal: str = param("lognormal", "distribution of the f_n factor (mean 1)", choices=FIELD_MARGINALS)
     field_model: str = param("gaussian", "covariance model of the f_n field (GSTools)", choices=FIELD_MODELS)
@@ -174,6 +177,7 @@ class FractureMaterialParams(Params):
         check_range(self, "dissipation_increment", low=0.0)
         check_range(self, "max_steps", low=0)
         check_range(self, "strength_cov", low=0.0)
+        check_range(self, "toughness_cov", low=0.0)
         check_range(self, "correlation_length", low=0.0)
         check_range(self, "field_seed", low=0)
         self._check_field()
@@ -184,27 +188,33 @@ class FractureMaterialParams(Params):
         self.control_options()
 
     def _check_field(self) -> None:
-        """The field parameters used only with strength_cov > 0, and the cov the marginal allows."""
-        if self.strength_cov == 0:
+        """The field parameters used only with strength_cov or toughness_cov > 0, and the cov the marginal allows."""
+        if self.strength_cov == 0 and self.toughness_cov == 0:
             defaults = {f.name: f.default for f in dataclasses.fields(FractureMaterialParams)}
             for name in FIELD_PARAMETERS:
                 if getattr(self, name) != defaults[name]:
-                    raise InputError(f"parameter {name!r} applies to a random f_n field only, but strength_cov is 0")
+                    raise InputError(
+                        f"parameter {name!r} applies to a random field only, but strength_cov and toughness_cov are 0"
+                    )
             return
-        try:
-            self.random_field(1.0)
-        except InputError as exc:
-            raise InputError(f"parameter 'strength_cov' (field_marginal={self.field_marginal}): {exc}") from None
+        for name in ("strength_cov", "toughness_cov"):
+            try:
+                self.random_field(1.0, name)
+            except InputError as exc:
+                raise InputError(f"parameter {name!r} (field_marginal={self.field_marginal}): {exc}") from None
 
-    def random_field(self, mean_element_length: float) -> RandomField | None:
-        """The f_n field (``fields.RandomField``) of these parameters, its correlation length
-        ``mean_element_length`` (mm) when correlation_length is 0; None when strength_cov is 0."""
-        if self.strength_cov == 0:
+    def random_field(self, mean_element_length: float, cov: str = "strength_cov") -> RandomField | None:
+        """The field (``fields.RandomField``) of these parameters with the coefficient of variation
+        ``cov`` ("strength_cov": f_n; "toughness_cov": G_f, the same seed, model and length, so the
+        same underlying Gaussian draw: fully correlated with f_n), its correlation length
+        ``mean_element_length`` (mm) when correlation_length is 0; None when that cov is 0."""
+        value = getattr(self, cov)
+        if value == 0:
             return None
         from latticefrac.fields import RandomField
 
         length = self.correlation_length or mean_element_length
-        return RandomField(self.strength_cov, length, self.field_seed, self.field_marginal, self.field_model)
+        return RandomField(value, length, self.field_seed, self.field_marginal, self.field_model)
 
     def control_options(self) -> dict[str, Any]:
         """The options of ``control`` for ``fracture.execute`` (``fracture.driver.CONTROL_OPTIONS``);
