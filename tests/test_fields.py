@@ -127,7 +127,7 @@ def test_bad_input_is_refused_naming_field_and_value():
 
 def test_scene_parameters_are_checked():
     assert FIELD_MARGINALS == fields.MARGINALS and FIELD_MODELS == fields.MODELS
-    with pytest.raises(InputError, match=r"parameter 'field_seed' applies to a random f_n field only"):
+    with pytest.raises(InputError, match=r"parameter 'field_seed' applies to a random field only"):
         DirectTensionParams(field_seed=5)
     with pytest.raises(InputError, match=r"parameter 'strength_cov' .*<= 0.3333 for the gaussian marginal"):
         DirectTensionParams(strength_cov=0.5, field_marginal="gaussian")
