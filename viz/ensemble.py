@@ -62,6 +62,11 @@ def plot_band(out_dir: Path, rows: Sequence[Mapping[str, Any]], path: Path) -> N
     ax.set_ylabel("load, N")
     ax.set_xlim(left=0.0)
     ax.set_ylim(bottom=0.0)
+    _finish(plt, fig, ax, path)
+
+
+def _finish(plt: Any, fig: Any, ax: Any, path: Path) -> None:
+    """Grid, legend (if anything is labelled), layout, the PNG at ``path``, and the figure closed."""
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7)
@@ -101,12 +106,7 @@ def plot_peaks(rows: Sequence[Mapping[str, Any]], statistics: Mapping[str, Any],
     ax.set_title(f"peak loads of {len(ok)} runs", fontsize=9)
     ax.set_xlabel("peak load, N")
     ax.set_ylabel("density, 1/N")
-    ax.grid(True, alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, ax, path)
 
 
 def plot_size_effect(size_effect: Mapping[str, Any], path: Path) -> None:
