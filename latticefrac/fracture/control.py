@@ -16,7 +16,7 @@ sum over Gauss points of area x ``law.dissipated(kappa)`` (N mm). A step asks fo
 increment; with the trial jumps j of lambda = 1 the openings at s are max(kappa_c,
 opening(s j)), whose dissipation D(s) is non-decreasing in s (openings are positively
 homogeneous of degree 1 in the jumps), so the root D(s) = increment is unique where D grows
-and bracketed by bisection. A single softening spring then converges in one iteration at any
+and bracketed by doubling, then found by Brent's method. A single softening spring then converges in one iteration at any
 point of its softening branch, through snap-back included: the load factor may fall from one
 step to the next. What the law does not count (the shear springs' release with coupling
 "paper", the auxiliary stresses of the homogeneous model) is not controlled but still reported.
@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from latticefrac.fracture.secant import SecantState
 
 ROOT_TOLERANCE = 1e-12
-"""Relative width of the bracket at which the dissipation root is taken (bisection)."""
+"""Relative tolerance of the dissipation root (``scipy.optimize.brentq``)."""
 MAX_DOUBLINGS = 200
 
 
@@ -121,31 +121,37 @@ class DissipationConstraint:
         return state.lam if state.lam != 0 else 1.0
 
     def load_factor(self, state: SecantState, lam: float, jump: np.ndarray, u: np.ndarray, base: np.ndarray) -> float:
-        """The s > 0 with the dissipation of max(base, opening(s jump / lam)) = target (bisection)."""
+        """The s > 0 with the dissipation of max(base, opening(s jump / lam)) = target (Brent's method)."""
         law = state.problem.law
         unit = state.opening(jump).ravel() / lam  # openings at lambda = 1, (m g,)
         floor = np.maximum(base.ravel(), state.w0.ravel())
         area, w0, strength = state.area.ravel(), state.w0.ravel(), state.strength.ravel()
         toughness = None if state.toughness is None else state.toughness.ravel()
-        at_base = area * law.dissipated(base.ravel(), w0, strength, toughness)
+        at_base = _base_dissipation(state, base)
         live = np.flatnonzero(unit > 0)
         if len(live) == 0:
             raise ControlExhaustedError("no Gauss point opens under the load: nothing left to dissipate")
         reach = floor[live] / unit[live]  # the load factor at which each live point opens beyond its floor
+        order = np.argsort(reach)
+        ordered, reach = live[order], reach[order]
+        base_before = np.concatenate([[0.0], np.cumsum(at_base[ordered])])
+        everything = float(np.sum(at_base)) - self.target
 
-        def excess(s: float, points: np.ndarray, fixed: float) -> float:
+        def excess(s: float) -> float:
+            # only the points whose reach lies below s dissipate beyond their base
+            n = int(np.searchsorted(reach, s))
+            points = ordered[:n]
             kappa = np.maximum(floor[points], s * unit[points])
             tough = None if toughness is None else toughness[points]
-            return float(np.sum(area[points] * law.dissipated(kappa, w0[points], strength[points], tough))) + fixed
+            dissipated = float(np.sum(area[points] * law.dissipated(kappa, w0[points], strength[points], tough)))
+            return dissipated + everything - float(base_before[n])
 
-        low = float(np.min(reach))
-        everything = float(np.sum(at_base)) - self.target
+        low = float(reach[0])
         if everything >= 0:
             return low  # the floor (monotone rescue) already dissipates what is asked
-        rest = everything - float(np.sum(at_base[live]))
         high = 2.0 * low
         for _ in range(MAX_DOUBLINGS):
-            if excess(high, live, rest) >= 0:
+            if excess(high) >= 0:
                 break
             low, high = high, 2.0 * high
         else:
@@ -153,13 +159,26 @@ class DissipationConstraint:
                 f"the cracks left cannot dissipate the {self.target - state.law_dissipation:.4g} N mm asked for "
                 f"(dissipated so far {state.law_dissipation:.6g} N mm): the specimen has come apart"
             )
-        # only the points that open beyond their floor below ``high`` change within the bracket
-        moving = live[reach < high]
-        fixed = everything - float(np.sum(at_base[moving]))
-        while high - low > ROOT_TOLERANCE * high:
-            mid = 0.5 * (low + high)
-            low, high = (mid, high) if excess(mid, moving, fixed) < 0 else (low, mid)
-        return high
+        if excess(high) == 0:
+            return high
+        from scipy.optimize import brentq
+
+        # the excess is monotone and piecewise smooth in s: Brent's method takes ~10 evaluations where
+        # bisection to the same tolerance took ~40
+        return float(brentq(excess, low, high, xtol=1e-300, rtol=ROOT_TOLERANCE))
+
+
+def _base_dissipation(state: SecantState, base: np.ndarray) -> np.ndarray:
+    """area x the law's dissipation (m g,) N mm at the openings ``base`` (m, g), kept while the
+    same array comes back (the committed openings, all the iterations of a step)."""
+    cached = state.base_dissipation
+    if cached is not None and cached[0] is base:
+        return cached[1]
+    toughness = None if state.toughness is None else state.toughness.ravel()
+    law = state.problem.law
+    values = state.area.ravel() * law.dissipated(base.ravel(), state.w0.ravel(), state.strength.ravel(), toughness)
+    state.base_dissipation = (base, values)
+    return values
 
 
 def gauge_index(gauges: AttachedGauges, name: str | None) -> int:

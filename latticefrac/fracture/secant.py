@@ -240,6 +240,8 @@ class SecantState:
         self.load = 0.0
         self.control_value = 0.0  # the committed value of what the steps control (``fracture.control``)
         self.law_dissipation = 0.0  # sum of area x law.dissipated(kappa) over the committed state, N mm
+        # (openings, area x law.dissipated of them (m g,)): the dissipation control's cache of its base
+        self.base_dissipation: tuple[np.ndarray, np.ndarray] | None = None
         self.external_work = 0.0
         self.shear_dissipation = 0.0
         self.compression_dissipation = 0.0
