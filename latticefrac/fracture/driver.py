@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from latticefrac.constraints import underconstrained_groups
 from latticefrac.errors import InputError, LatticeFracError
 from latticefrac.fracture import control
 from latticefrac.fracture.problem import (
@@ -24,6 +23,7 @@ from latticefrac.fracture.problem import (
     StepResult,
     StepScalars,
     check_element_size,
+    floor_state,
 )
 from latticefrac.fracture.secant import SecantState
 from latticefrac.gauges import AttachedGauges, attach
@@ -186,15 +186,8 @@ def _step_result(
     dissipated = (
         state.law_dissipation + state.shear_dissipation + state.compression_dissipation + state.auxiliary_dissipation
     )
-    on_floor = state.ratio <= state.floor * (1 + 1e-12)
+    on_floor, detached = floor_state(problem.lattice, state.ratio, state.floor, state.prescribed)
     floor_force = float(np.abs(stress[:, :, 0] * state.area * on_floor).sum())
-    active = ~on_floor.all(axis=1)
-    detached = 0
-    if not active.all():
-        lat = problem.lattice
-        detached = sum(
-            len(members) for members, *_ in underconstrained_groups(lat.nodes, lat.elements[active], state.prescribed)
-        )
     return StepResult(
         step,
         float(state.lam),

@@ -40,10 +40,17 @@ import numpy as np
 import scipy.sparse as sp
 
 from latticefrac import assembly, elastic, elements
-from latticefrac.constraints import Supports, underconstrained_groups
+from latticefrac.constraints import Supports
 from latticefrac.dofs import rigid_body_modes
 from latticefrac.errors import InputError, LatticeFracError, SolverError
-from latticefrac.fracture.problem import FractureProblem, StepResult, local_strength, local_toughness, onset_openings
+from latticefrac.fracture.problem import (
+    FractureProblem,
+    StepResult,
+    floor_state,
+    local_strength,
+    local_toughness,
+    onset_openings,
+)
 from latticefrac.fracture.sawtooth import check_teeth, sawtooth
 from latticefrac.gauges import attach
 from latticefrac.problem import Problem
@@ -281,14 +288,9 @@ def _result(
     problem = state.problem
     jump, stress = lam * response[0], lam * response[1]
     reactions = state.reactions
-    on_floor = state.ratio <= state.floor * (1 + 1e-12)
+    held = state.model.problem.supports.dofs
+    on_floor, detached = floor_state(problem.lattice, state.ratio, state.floor, held)
     area = state.area.reshape(state.ratio.shape)
-    detached = 0
-    active = ~on_floor.all(axis=1)
-    if not active.all():
-        lat = problem.lattice
-        held = state.model.problem.supports.dofs
-        detached = sum(len(members) for members, *_ in underconstrained_groups(lat.nodes, lat.elements[active], held))
     step, events, factorisations = counts
     return StepResult(
         step,

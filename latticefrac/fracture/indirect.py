@@ -113,8 +113,9 @@ def run_cmod(
     count = len(problem.targets) if steps is None else _positive_int("control_steps", steps)
     state = _state(problem, solver, solver_options)
     name = gauges.names[index]
-    per_unit = control.read_gauge(gauges, index, state.unit_solution())
-    onset = per_unit * state.onset_load_factor() * (1.0 - ONSET_MARGIN)
+    unit = state.unit_solution()
+    per_unit = control.read_gauge(gauges, index, unit)
+    onset = per_unit * state.onset_load_factor(unit) * (1.0 - ONSET_MARGIN)
     if not abs(per_unit) > GAUGE_RESPONSE:
         raise InputError(
             f"gauge {name!r} does not move under the load (reading {per_unit:.3g} mm per mm of imposed "

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from latticefrac.checks import _show
-from latticefrac.constraints import Supports, validate_supports
+from latticefrac.constraints import Supports, underconstrained_groups, validate_supports
 from latticefrac.dofs import describe_dof, finite_array, index_array, refuse_repeats
 from latticefrac.errors import InputError
 from latticefrac.fracture.options import SecantOptions
@@ -248,6 +248,17 @@ class StepScalars:
     def energy_balance_error(self) -> float:
         """(external work - stored - dissipated) / external work."""
         return _balance(self.external_work, self.stored_energy, self.dissipated_energy)
+
+
+def floor_state(lattice: Lattice, ratio: np.ndarray, floor: float, held: np.ndarray) -> tuple[np.ndarray, int]:
+    """Which Gauss points (m, g) sit on the floor ratio ``floor`` (fully opened), and how many
+    particles are detached: held only by floor springs, with the dofs ``held`` prescribed."""
+    on_floor = ratio <= floor * (1 + 1e-12)
+    active = ~on_floor.all(axis=1)
+    if active.all():
+        return on_floor, 0
+    groups = underconstrained_groups(lattice.nodes, lattice.elements[active], held)
+    return on_floor, sum(len(members) for members, *_ in groups)
 
 
 def local_strength(problem: FractureProblem, shape: tuple[int, ...]) -> np.ndarray:

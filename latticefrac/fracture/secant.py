@@ -414,10 +414,12 @@ class SecantState:
         self.response.correct(self.linear, self.full, u, internal, self.assembled_ratio, scale)
         return self.model.tie(u)
 
-    def onset_load_factor(self) -> float:
+    def onset_load_factor(self, unit: np.ndarray | None = None) -> float:
         """The load factor (mm) at which the first Gauss point would start to crack under the
-        committed moduli (inf if none opens under the load)."""
-        opening = self.opening(self.response.law_jumps(self.unit_solution(), self.ratio))
+        committed moduli (inf if none opens under the load); ``unit``: the ``unit_solution``,
+        if already computed."""
+        unit = self.unit_solution() if unit is None else unit
+        opening = self.opening(self.response.law_jumps(unit, self.ratio))
         reach = np.maximum(self.kappa, self.w0)[opening > 0] / opening[opening > 0]
         return float(reach.min()) if len(reach) else float("inf")
 

@@ -47,11 +47,10 @@ def _problem(
     given), law, Gauss points and numerics, the uniform targets ``final_displacement / steps``
     (the scene's own fields), its platens and gauges, and ``options`` for ``SecantOptions``.
     strength_factor (m,): the scene's own (a weak layer), times the f_n field at the Gauss
-    points (``strength_field``) when strength_cov > 0; the G_f factor from the same draw when
+    points (``drawn_fields``) when strength_cov > 0; the G_f factor from the same draw when
     toughness_cov > 0."""
     targets = fracture.uniform_targets(p.final_displacement, p.steps)
-    drawn = strength_field(p, lattice)
-    toughness = strength_field(p, lattice, "toughness_cov")
+    drawn, toughness = drawn_fields(p, lattice)
     if drawn is not None:
         strength_factor = drawn if strength_factor is None else np.asarray(strength_factor, float)[:, None] * drawn
     return fracture.FractureProblem(
@@ -74,12 +73,22 @@ def _problem(
     )
 
 
-def strength_field(p: FractureMaterialParams, lattice: Lattice, cov: str = "strength_cov") -> np.ndarray | None:
-    """The f_n factor (m, g) of the parameters' random field (``p.random_field``; ``cov``
-    "toughness_cov": the G_f factor) at the Gauss points of the lattice's facets, its correlation
-    length the mean element length (mm) when correlation_length is 0; None when that cov is 0."""
-    field = p.random_field(_mean_element_length(lattice), cov)
-    return None if field is None else fields.sample_at_gauss_points(field, lattice, p.gauss_points)
+def drawn_fields(p: FractureMaterialParams, lattice: Lattice) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The f_n and G_f factors (m, g) of the parameters' random field (``p.random_field`` with
+    strength_cov and toughness_cov) at the Gauss points of the lattice's facets, from one draw of
+    the standard Gaussian field (its correlation length the mean element length, mm, when
+    correlation_length is 0); None for a cov of 0."""
+    length = _mean_element_length(lattice)
+    made = [p.random_field(length, cov) for cov in ("strength_cov", "toughness_cov")]
+    first = next((f for f in made if f is not None), None)
+    if first is None:
+        return None, None
+    xy = fields.gauss_point_coordinates(lattice, p.gauss_points)
+    z = fields.standard_gaussian(first, xy.reshape(-1, 2))
+    strength, toughness = (
+        None if f is None else fields.to_marginal(z, f.cov, f.marginal).reshape(xy.shape[:2]) for f in made
+    )
+    return strength, toughness
 
 
 def _mean_element_length(lattice: Lattice) -> float:
@@ -97,8 +106,9 @@ def field_summary(p: FractureMaterialParams, lattice: Lattice) -> dict[str, Any]
     )
     if field is None:
         return {"strength_cov": 0.0, "toughness_cov": 0.0, "uniform": True}
-    drawn = fields.sample_at_gauss_points(field, lattice, p.gauss_points)
-    tough = strength_field(p, lattice, "toughness_cov")
+    strength, tough = drawn_fields(p, lattice)
+    drawn = strength if strength is not None else tough
+    assert drawn is not None  # a field exists: one of the covs is > 0
     return {
         "strength_cov": p.strength_cov,
         "toughness_cov": p.toughness_cov,
@@ -110,7 +120,7 @@ def field_summary(p: FractureMaterialParams, lattice: Lattice) -> dict[str, Any]
         "model": field.model,
         "model_correlation_at_length": float(field.correlation(field.correlation_length)),
         "gauss_points": int(drawn.size),
-        "sample": fields.field_statistics(drawn) if p.strength_cov else None,
+        "sample": fields.field_statistics(strength) if strength is not None else None,
         "library": "gstools.SRF (len_scale = correlation_length)",
     }
 
