@@ -101,14 +101,11 @@ def field_summary(p: FractureMaterialParams, lattice: Lattice) -> dict[str, Any]
     mm, and the model's correlation at that lag) and the sample statistics of the field drawn
     at the Gauss points (mean, cov, min, max; drawn again: the same seed gives the same field; the
     field alone, not times the scene's own factor such as the bar's weak layer)."""
-    field = p.random_field(_mean_element_length(lattice)) or p.random_field(
-        _mean_element_length(lattice), "toughness_cov"
-    )
-    if field is None:
-        return {"strength_cov": 0.0, "toughness_cov": 0.0, "uniform": True}
     strength, tough = drawn_fields(p, lattice)
     drawn = strength if strength is not None else tough
-    assert drawn is not None  # a field exists: one of the covs is > 0
+    field = p.random_field(_mean_element_length(lattice), "strength_cov" if strength is not None else "toughness_cov")
+    if drawn is None or field is None:
+        return {"strength_cov": 0.0, "toughness_cov": 0.0, "uniform": True}
     return {
         "strength_cov": p.strength_cov,
         "toughness_cov": p.toughness_cov,
