@@ -13,6 +13,7 @@ import numpy as np
 
 from latticefrac.errors import InputError
 from latticefrac.kernels.element import element_stiffness as element_stiffness_kernel
+from latticefrac.kernels.element import facet_forces as facet_forces_kernel
 from latticefrac.kernels.element import facet_jumps_and_stresses as facet_jumps_and_stresses_kernel
 from latticefrac.kernels.element import gauss_point_geometry
 from latticefrac.kernels.options import select
@@ -187,3 +188,31 @@ def facet_jumps_and_stresses(
         stress,
     )
     return jump, stress
+
+
+def facet_forces(
+    geometry: ElementGeometry,
+    lattice: Lattice,
+    jump: np.ndarray,
+    normal_modulus: float,
+    shear_modulus: float,
+    secant_ratio: np.ndarray | None = None,
+) -> np.ndarray:
+    """Nodal forces (3 n,) [N] of the facet springs at the Gauss-point jumps ``jump`` (m, g, 2)
+    [mm] (``facet_jumps_and_stresses`` of some U): K U of eq. (18) without the matrix, with
+    ``secant_ratio`` (m, g) or None as in ``element_stiffness``. Raises InputError for a wrong shape."""
+    m, g = geometry.r1.shape
+    if lattice.n_elements != m:
+        raise InputError(f"lattice has {lattice.n_elements} elements, the geometry {m}")
+    forces = np.zeros(3 * lattice.n_nodes)
+    facet_forces_kernel(
+        geometry.b_matrix,
+        geometry.weight_factor,
+        lattice.elements,
+        as_float_array("jump", jump, (m, g, 2)),
+        float(normal_modulus),
+        float(shear_modulus),
+        _secant_ratio(secant_ratio, (m, g)),
+        forces,
+    )
+    return forces

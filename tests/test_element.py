@@ -367,6 +367,27 @@ def test_secant_ratio_scales_both_moduli_per_gauss_point():
     np.testing.assert_array_equal(out[untouched], elements.element_stiffness(geo, 2.0, 0.7)[untouched])
 
 
+@pytest.mark.parametrize("gp", GAUSS)
+def test_facet_forces_are_the_dense_reference_stiffness_times_u(gp):
+    """elements.facet_forces (K U from the Gauss-point jumps, no matrix) against the dense
+    reference stiffness of the same per-Gauss-point secant moduli times U, and without ratios."""
+    rng = np.random.default_rng(12 + gp)
+    lat = random_facet_lattice(12)
+    geo = elements.build_element_geometry(lat, gp)
+    ratio = rng.uniform(0.01, 1.0, (lat.n_elements, gp))
+    U = rng.normal(size=lat.n_dofs)
+    jump, _ = elements.facet_jumps_and_stresses(geo, lat, U, 2.0, 0.7)
+    for r in (ratio, None):
+        scale = np.ones_like(ratio) if r is None else r
+        K_ref = ref.global_stiffness_ref(
+            lat.nodes, lat.elements, lat.facets, 2.0 * scale, 0.7 * scale, gp, lat.thickness
+        )
+        forces = elements.facet_forces(geo, lat, jump, 2.0, 0.7, r)
+        np.testing.assert_allclose(forces, K_ref @ U, rtol=0, atol=1e-11 * np.abs(K_ref @ U).max())
+    with pytest.raises(InputError, match="jump"):
+        elements.facet_forces(geo, lat, jump[:-1], 2.0, 0.7)
+
+
 # ----------------------------------------------------------------------------- kernel variants
 
 

@@ -3,7 +3,7 @@
 Uniform tension of a small Voronoi panel, rigid platens (end particles held from turning): the
 first Gauss point cracks at a macroscopic stress f_n with the homogeneous model, at about 0.6 f_n
 with the paper's springs at nu about 0.2; a single facet dissipates the law's separation work; the
-energy balance (with the auxiliary dissipation, ``secant.HomogeneousResponse``) closes per step on
+energy balance (with the auxiliary dissipation, ``response.HomogeneousResponse``) closes per step on
 a small double-edge-notched panel; "springs" stays the default.
 """
 

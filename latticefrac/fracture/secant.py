@@ -10,7 +10,7 @@ r(kappa) = sigma(kappa) / (E_n kappa / L) for kappa beyond the onset opening w0 
 (Section 4.1); unloading follows the secant to the origin.
 
 What the facets respond with is the state's ``response``, chosen after ``FractureProblem.model``:
-``SpringResponse`` (the paper's springs) or ``HomogeneousResponse`` (E_n = E_s = E_0 plus the
+``response.SpringResponse`` (the paper's springs) or ``response.HomogeneousResponse`` (E_n = E_s = E_0 plus the
 auxiliary stresses of ``latticefrac.homogeneous``).
 """
 
@@ -19,13 +19,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
-from latticefrac import elastic, elements, homogeneous
+from latticefrac import elastic
 from latticefrac.constraints import Supports
 from latticefrac.dofs import rigid_body_modes
-from latticefrac.elements import ElementGeometry
-from latticefrac.errors import InputError, SolverError
+from latticefrac.errors import SolverError
 from latticefrac.fracture.control import Constraint
 from latticefrac.fracture.problem import (
     FractureProblem,
@@ -34,165 +32,13 @@ from latticefrac.fracture.problem import (
     local_toughness,
     onset_openings,
 )
-from latticefrac.homogeneous import Preconditioner
+from latticefrac.fracture.response import check_magnitudes, make_response
 from latticefrac.problem import Problem
 from latticefrac.softening import effective_opening
 from latticefrac.solvers import make_solver
-from latticefrac.vocabulary import LatticeModel, ShearCoupling, SolverKind
+from latticefrac.vocabulary import ShearCoupling, SolverKind
 
 SHEAR_PATH_INTERVALS = 16
-
-
-MAGNITUDE_LIMIT = 1e150
-"""Forces and energies must stay below this (N, N mm) so that their squares (residual norms)
-stay finite in double precision (1.8e308)."""
-
-
-def check_magnitudes(problem: FractureProblem, geometry: ElementGeometry) -> None:
-    """Refuse a run whose numbers would overflow double precision: the largest facet force
-    E t h / L x max|target| (N) and energy (N mm) must stay below ``MAGNITUDE_LIMIT``."""
-    mat = problem.material
-    modulus = max(mat.normal_modulus, mat.shear_modulus)
-    stiffness = modulus * float(np.max(geometry.weight_factor, initial=0.0)) * 2.0  # N/mm, per facet
-    reach = float(np.max(np.abs(problem.targets), initial=0.0))
-    with np.errstate(over="ignore"):
-        force, energy = stiffness * reach, stiffness * reach**2 * problem.lattice.n_elements
-    if not (np.isfinite(force) and np.isfinite(energy)) or max(force, energy) > MAGNITUDE_LIMIT:
-        raise InputError(
-            f"floating-point overflow: normal_modulus {mat.normal_modulus:g} MPa, shear_modulus "
-            f"{mat.shear_modulus:g} MPa and imposed displacements up to {reach:g} mm give facet forces of "
-            f"{force:.3g} N and energies of {energy:.3g} N mm, beyond what double precision squares safely "
-            f"({MAGNITUDE_LIMIT:g}); check the units (mm, N, MPa)"
-        )
-
-
-class SpringResponse:
-    """The paper's springs (``LatticeModel.SPRINGS``): internal forces K u, the paper's
-    correction, and the softening law sees the facet jumps themselves."""
-
-    def __init__(self, model: elastic.Model) -> None:
-        self.model = model
-        self.free = model.split.free
-
-    def internal_forces(self, full: sp.csr_matrix, u: np.ndarray, ratio: np.ndarray) -> np.ndarray:
-        """(3n,) N: K u with ``full`` the secant matrix of ``ratio`` (m, g)."""
-        return full @ u
-
-    def correct(
-        self,
-        linear: Preconditioner,
-        full: sp.csr_matrix,
-        u: np.ndarray,
-        internal: np.ndarray,
-        ratio: np.ndarray,
-        scale: float,
-    ) -> None:
-        """u[free] += P^-1 (-r) in place (eq. 23), r = ``internal`` (3n,) N, P the factor ``linear``
-        holds; ``scale`` (N), the force at the prescribed dofs, is the solver's reference norm."""
-        u[self.free] += linear.solve(-internal[self.free], scale)
-
-    def law_jumps(self, u: np.ndarray, ratio: np.ndarray) -> np.ndarray:
-        """(m, g, 2) mm: the (normal, tangential) jumps the softening law sees at u (3n,)."""
-        mat = self.model.problem.material
-        jump, _ = elements.facet_jumps_and_stresses(
-            self.model.geometry, self.model.problem.lattice, u, mat.normal_modulus, mat.shear_modulus
-        )
-        return jump
-
-    def facet_state(self, u: np.ndarray, ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """Jumps (m, g, 2) mm, tractions (m, g, 2) MPa and the stored energy (N mm) at u and ratio:
-        1/2 r (E_n w_n^2 + E_s w_s^2) / L per area."""
-        mat, geometry = self.model.problem.material, self.model.geometry
-        jump, stress = elements.facet_jumps_and_stresses(
-            geometry, self.model.problem.lattice, u, mat.normal_modulus, mat.shear_modulus, ratio
-        )
-        wf = geometry.weight_factor
-        stored = 0.5 * float(
-            np.sum(wf * ratio * (mat.normal_modulus * jump[:, :, 0] ** 2 + mat.shear_modulus * jump[:, :, 1] ** 2))
-        )
-        return jump, stress, stored
-
-    def commit(self, u: np.ndarray, ratio: np.ndarray) -> float:
-        """Accept (u, ratio) as the committed state; returns the step's dissipation beyond the law
-        and the path terms (N mm): none, the springs derive from a potential."""
-        return 0.0
-
-
-CORRECTION_TOLERANCE = 1e-8
-"""Relative residual of each homogeneous correction's linear solve (GMRES, ``solve_combined``)."""
-
-
-class HomogeneousResponse(SpringResponse):
-    """``LatticeModel.HOMOGENEOUS``: springs E_n = E_s = E_0 plus the auxiliary normal stresses
-    r p of ``latticefrac.homogeneous`` (p from the particles' stress tensors).
-
-    Internal forces K u + f_aux(u); the correction solves K du + f_aux(du) = -r by GMRES
-    preconditioned with the factor ``linear`` holds (an outdated one too: factor reuse keeps
-    working); the law sees (w_eq, w_s) with w_eq = w + p L / E_0 (``equivalent_opening``), so the
-    total normal traction r E_0 w_eq / L starts to soften at f_n and then follows the law.
-
-    Energy. The auxiliary forces have no potential. With t the total traction, the work that
-    reaches a Gauss point is the integral of t . dw over the path. Stored: 1/2 t . w per area,
-    what unloading at frozen ratios gives back. In the variables (w_eq, w_s) the facet is the
-    paper's spring, whose work splits into 1/2 t . (w_eq, w_s), the law's ``dissipated`` and the
-    shear path term; the rest, -L / (2 E_0) x the integral of (t_n dp - p dt_n) per area, is the
-    auxiliary dissipation, integrated exactly for t_n and p linear along each committed step. It
-    vanishes while the state is loaded proportionally, is of the order of the elastic energy at
-    onset (f_n^2 L / 2 E_0 per area, small against G_f) and may be negative: -0.4 % of the
-    dissipated energy on the small notched panel of tests/test_homogeneous_fracture.py, whose
-    balance error it brings from 1e-2 to 2.4e-3.
-    """
-
-    def __init__(self, model: elastic.Model, material: homogeneous.HomogeneousMaterial) -> None:
-        super().__init__(model)
-        aux = homogeneous.auxiliary_geometry(model.problem.lattice, model.geometry)
-        self.hm = homogeneous.HomogeneousModel(model, aux, material)
-        self.committed = (np.zeros(aux.area.shape), np.zeros(aux.area.shape))  # L t_n / E_0 and p
-
-    def internal_forces(self, full: sp.csr_matrix, u: np.ndarray, ratio: np.ndarray) -> np.ndarray:
-        """(3n,) N: K u + f_aux(u) at ``ratio`` (m, g) (tied through the platens, if any)."""
-        return full @ u + homogeneous.tied_auxiliary_forces(self.hm, u, ratio)
-
-    def correct(
-        self,
-        linear: Preconditioner,
-        full: sp.csr_matrix,
-        u: np.ndarray,
-        internal: np.ndarray,
-        ratio: np.ndarray,
-        scale: float,
-    ) -> None:
-        """u[free] solves K u + f_aux(u) = 0 at the free dofs, in place (``solve_combined``)."""
-        homogeneous.solve_combined(self.hm, linear, full, u, np.zeros(len(u)), ratio, tolerance=CORRECTION_TOLERANCE)
-
-    def law_jumps(self, u: np.ndarray, ratio: np.ndarray) -> np.ndarray:
-        """(m, g, 2) mm: (w_eq, w_s), the normal jump replaced by ``equivalent_opening``."""
-        response = homogeneous.facet_response(self.hm, u, ratio)
-        jump = response.jump.copy()
-        jump[..., 0] = homogeneous.equivalent_opening(self.hm, response)
-        return jump
-
-    def facet_state(self, u: np.ndarray, ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """Jumps (m, g, 2) mm, total tractions (m, g, 2) MPa and the stored energy 1/2 t . w per area (N mm)."""
-        response = homogeneous.facet_response(self.hm, u, ratio)
-        stored = 0.5 * float(np.sum(self.hm.aux.area * np.sum(response.total * response.jump, axis=-1)))
-        return response.jump, response.total, stored
-
-    def commit(self, u: np.ndarray, ratio: np.ndarray) -> float:
-        """Accept (u, ratio) as the committed state; returns the auxiliary dissipation (N mm) of
-        the step from the last committed state: -1/2 area (h0 p1 - h1 p0) summed, h = L t_n / E_0."""
-        response = homogeneous.facet_response(self.hm, u, ratio)
-        held, pressure = ratio * homogeneous.equivalent_opening(self.hm, response), response.pressure
-        held0, pressure0 = self.committed
-        self.committed = (held, pressure)
-        return -0.5 * float(np.sum(self.hm.aux.area * (held0 * pressure - held * pressure0)))
-
-
-def make_response(problem: FractureProblem, model: elastic.Model) -> SpringResponse:
-    """The facets' response after ``problem.model``."""
-    if problem.model is LatticeModel.HOMOGENEOUS:
-        return HomogeneousResponse(model, problem.homogeneous_material())
-    return SpringResponse(model)
 
 
 class SecantState:
@@ -257,7 +103,7 @@ class SecantState:
         self.floor = problem.options.residual_ratio
         self.partial_assembly = partial_assembly
         self.previous: tuple[float, np.ndarray] | None = None
-        self.changed_since_factor = 0  # elements refilled since the last factorisation
+        self.factored_ratio = np.full(shape, np.nan)  # the ratios of the last factorisation
         self.factor_rate: float | None = None  # residual reduction of the last iteration that refactorised
         self.stale_iterations = 0  # iterations since the last factorisation
 
@@ -289,6 +135,22 @@ class SecantState:
             envelope * self.gauss_length[points][pick] / (self.problem.material.normal_modulus * kappa), self.floor
         )
 
+    def _forces(self, u: np.ndarray, ratio: np.ndarray, jump: np.ndarray | None = None) -> np.ndarray:
+        """Internal forces (3n,) N at u (3n,) and ``ratio`` (m, g): from the jumps (m, g, 2) mm at
+        u (``response.law_jumps``; computed if None) where the response allows it, else from the
+        refilled matrices (``_assemble``), which is what a stale-factor iteration then skips."""
+        if self.response.matrix_free:
+            return self.response.forces_at(self.response.law_jumps(u, ratio) if jump is None else jump, ratio)
+        self._assemble(ratio)
+        return self.response.internal_forces(self.full, u, ratio)
+
+    def _factorise(self, ratio: np.ndarray) -> None:
+        """Refill the matrices for ``ratio`` (m, g) and factorise the free-free one."""
+        self._assemble(ratio)
+        self.linear.update(self.kff)
+        self.factored_ratio = ratio.copy()
+        self.stale_iterations = 0
+
     def _assemble(self, ratio: np.ndarray) -> int:
         """Refill the matrices for ``ratio`` (m, g): only the elements whose ratio changed since
         the last assembly, and only the rows of their nodes. Returns how many elements changed."""
@@ -301,19 +163,22 @@ class SecantState:
         self.assembled_ratio[changed] = ratio[changed]
         return len(changed)
 
-    def needs_factor(self, last_rate: float | None) -> bool:
+    def needs_factor(self, last_rate: float | None, ratio: np.ndarray) -> bool:
         """Whether the next iteration should refactorise the secant matrix or go on with the
-        last factor. An iteration with the last factor costs about 1 / (1 + refactor_cost) of
-        one that refactorises, so the old factor is kept while its residual reduction per
-        iteration, raised to the power 1 + refactor_cost, beats the reduction measured on the
-        last iteration of the step that refactorised, and for at most refactor_cost
-        iterations in a row (a fresh factor's reduction changes as cracks open, so it is
-        measured again). Decisions use residual reductions only, never timings, so that runs
-        are repeatable."""
+        last factor (``ratio`` (m, g): the current moduli). An iteration with the last factor
+        costs about 1 / (1 + refactor_cost) of one that refactorises, so the old factor is kept
+        while its residual reduction per iteration, raised to the power 1 + refactor_cost,
+        beats the reduction measured on the iteration after the last factorisation (in this
+        attempt or an earlier one), and for at most refactor_cost iterations in a row (a fresh
+        factor's reduction changes as cracks open, so it is measured again). A factor serves
+        at least two iterations, and a growing residual refactorises after that. Decisions
+        use residual reductions only, never timings, so that runs are repeatable."""
         opts = self.problem.options
         if not (opts.reuse_factor and self.linear.direct and self.linear.stats.factorisations):
             return True
-        if not self.changed_since_factor or last_rate is None:
+        if last_rate is None or np.array_equal(ratio, self.factored_ratio):
+            return False
+        if self.stale_iterations == 0:
             return False
         if last_rate >= 1.0 or self.factor_rate is None or self.stale_iterations >= opts.refactor_cost:
             return True
@@ -344,35 +209,34 @@ class SecantState:
         linear in lambda: after each solve the constraint picks lambda (``Constraint.load_factor``)
         and the trial state is scaled to it before the openings are updated. Returns (converged,
         u, kappa, jump, iterations, lambda), jump (m, g, 2) the jumps the law sees
-        (``response.law_jumps``); on convergence the assembled matrices hold the moduli of kappa.
+        (``response.law_jumps``). The matrices are refilled only to be factorised (or, for a
+        response that is not ``matrix_free``, for every internal-force evaluation).
         """
         opts = self.problem.options
         free, response = self.free, self.response
         x = self._predict(constraint.target) if opts.predictor else self.kappa
-        self.changed_since_factor += self._assemble(self.secant_ratio(x))
+        ratio = self.secant_ratio(x)
         lam = constraint.guess(self)
         u = self.u.copy()
         u[self.prescribed] = lam * self.load_factor_of_dof[self.prescribed]
         u = self.model.tie(u)  # platen slaves follow their masters
-        internal = response.internal_forces(self.full, u, self.assembled_ratio)
+        internal = self._forces(u, ratio)
         before = np.linalg.norm(internal[free])
         scale = np.linalg.norm(internal[self.prescribed])
         rate: float | None = None
         history = [before]
-        self.factor_rate = None  # the reduction a fresh factor gives changes from step to step
         for k in range(1, opts.max_iterations + 1):
-            refactor = self.needs_factor(rate)
+            refactor = self.needs_factor(rate, ratio)
             if refactor:
-                self.linear.update(self.kff)
-                self.changed_since_factor = 0
-                self.stale_iterations = 0
+                self._factorise(ratio)
             else:
                 self.stale_iterations += 1
-            response.correct(self.linear, self.full, u, internal, self.assembled_ratio, float(scale))
+            # only the homogeneous response reads the matrices here, and ``_forces`` keeps them current for it
+            response.correct(self.linear, self.full, u, internal, ratio, float(scale))
             u = self.model.tie(u)
             if not np.isfinite(u).all():
                 raise SolverError(f"solver {self.linear.name} returned non-finite displacements")
-            jump = response.law_jumps(u, self.assembled_ratio)
+            jump = response.law_jumps(u, ratio)
             base = x if monotone else self.kappa
             scaled = constraint.load_factor(self, lam, jump, u, base)
             if scaled != lam:  # linear at fixed moduli: scale the trial state to the constraint's lambda
@@ -384,8 +248,8 @@ class SecantState:
                 onsets = int(np.count_nonzero((g > self.w0) & (self.kappa <= self.w0)))
                 if onsets > crack_limit:
                     return None, u, g, jump, k, lam
-            self.changed_since_factor += self._assemble(self.secant_ratio(g))
-            internal = response.internal_forces(self.full, u, self.assembled_ratio)
+            ratio = self.secant_ratio(g)
+            internal = self._forces(u, ratio, jump)
             scale = np.linalg.norm(internal[self.prescribed])
             after = np.linalg.norm(internal[free])
             if after <= opts.residual_tolerance * scale or scale == 0.0:
@@ -403,9 +267,7 @@ class SecantState:
 
     def unit_solution(self) -> np.ndarray:
         """Displacements (3n,) for load factor 1 under the committed moduli (a fresh factor)."""
-        self._assemble(self.ratio)
-        self.linear.update(self.kff)
-        self.changed_since_factor = self.stale_iterations = 0
+        self._factorise(self.ratio)
         u = np.zeros(self.problem.lattice.n_dofs)
         u[self.prescribed] = self.load_factor_of_dof[self.prescribed]
         u = self.model.tie(u)
@@ -475,7 +337,7 @@ class SecantState:
         mm) and ``control_value`` (what the step controlled; None: lam): secant ratios, load, the
         work and path dissipation of the step. Returns the reactions (3n,), N."""
         ratio = self.secant_ratio(kappa)
-        reactions = self.response.internal_forces(self.full, u, ratio)
+        reactions = self._forces(u, ratio, jump)
         load = float(reactions[self.loaded] @ self.problem.load_factors)
         self.external_work += 0.5 * (load + self.load) * (lam - self.lam)
         released = self._path_dissipation(kappa, jump)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from latticefrac.kernels.options import Array, njit_parallel
+from latticefrac.kernels.options import Array, njit_parallel, njit_serial
 
 
 # fmt: off
@@ -174,3 +174,39 @@ def facet_jumps_and_stresses(
             r = secant_ratio[k, g] if has_ratio else 1.0
             stress[k, g, 0] = r * normal_modulus * wn * inv_l
             stress[k, g, 1] = r * shear_modulus * ws * inv_l
+
+
+@njit_serial
+def facet_forces(
+    b_matrix: Array,
+    weight_factor: Array,
+    elements: Array,
+    jump: Array,
+    normal_modulus: float,
+    shear_modulus: float,
+    secant_ratio: Array,
+    forces: Array,
+) -> None:
+    """Nodal forces of the facet springs at given jumps: f = sum_e sum_g weight_factor_g
+    B_g^T C_g u_hat_g (eq. 18 times U, without assembling K), C_g = r_g diag(E_n, E_s).
+
+    jump (m, g, 2) [mm] = B U; secant_ratio (m, g) or (0, 0) as in ``element_stiffness``.
+    Output: forces (3 n,) [N], added to (the caller zeroes it). Serial: elements that share a
+    node would race in a parallel scatter, and one pass over the elements is cheap.
+    """
+    m = elements.shape[0]
+    ng = b_matrix.shape[1]
+    has_ratio = secant_ratio.shape[0] > 0
+    for k in range(m):
+        i = elements[k, 0]
+        j = elements[k, 1]
+        for g in range(ng):
+            scale = weight_factor[k, g]
+            if has_ratio:
+                scale *= secant_ratio[k, g]
+            fn = scale * normal_modulus * jump[k, g, 0]
+            fs = scale * shear_modulus * jump[k, g, 1]
+            bm = b_matrix[k, g]
+            for a in range(3):
+                forces[3 * i + a] += bm[0, a] * fn + bm[1, a] * fs
+                forces[3 * j + a] += bm[0, 3 + a] * fn + bm[1, 3 + a] * fs

@@ -171,12 +171,24 @@ def tension_problem(p: TensionParams) -> tuple[fracture.FractureProblem, int, np
     return problem, ny, weak
 
 
-def tension_analytic(p: TensionParams, ny: int, opening: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+ONSET_ROUND_OFF = 1e-9
+"""Relative distance from the onset opening w0 within which ``tension_analytic`` reads an opening
+as w0 itself: a run stepped exactly to onset reads w0 to round-off, on either side of it."""
+
+
+def tension_analytic(
+    p: TensionParams, ny: int, opening: np.ndarray, load: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The bar with one cracking layer and an elastic remainder at weak-layer openings
     ``opening`` (mm): (imposed displacement, mm; load, N). The layer carries sigma = E_n w / L up
     to its onset w0, then law(w); imposed = (ny - 1) sigma L / E_n + w. Parametrised by the
     opening, the curve holds through snap-back (the imposed displacement falling as w grows
-    beyond the peak, when the bar is longer than about G_f E_n / f_n^2)."""
+    beyond the peak, when the bar is longer than about G_f E_n / f_n^2).
+
+    With the paper's total-opening laws the traction drops at w0, from f_n to law(w0): there the
+    curve is the segment of tractions between them at w = w0. An opening within
+    ``ONSET_ROUND_OFF`` of w0 takes the point of that segment nearest to the run's ``load`` (N,
+    like ``opening``; None: the uncracked end, f_n)."""
     law = p.softening()
     length = p.height / ny
     f = p.tensile_strength * p.weak_factor
@@ -184,6 +196,11 @@ def tension_analytic(p: TensionParams, ny: int, opening: np.ndarray) -> tuple[np
     section = (p.width + p.width / max(1, int(round(p.width / p.spacing)))) * p.thickness  # extended facets
     w = np.maximum(np.asarray(opening, float), 0.0)
     sigma = np.where(w <= w0, p.normal_modulus * w / length, law.envelope(np.maximum(w, w0), w0, f))
+    at_onset = np.abs(w - w0) <= ONSET_ROUND_OFF * w0
+    drop = float(law.envelope(w0, w0, f))
+    ran = np.full(w.shape, f) if load is None else np.asarray(load, float) / section
+    sigma = np.where(at_onset, np.clip(ran, min(drop, f), max(drop, f)), sigma)
+    w = np.where(at_onset, w0, w)
     return (ny - 1) * sigma * length / p.normal_modulus + w, sigma * section
 
 
@@ -195,7 +212,8 @@ def run_tension(
     steps, stats, wall = run_scene_problem(p, problem, "tension-fracture", progress, observers)
     loads = np.array([s.load for s in steps])
     imposed = np.array([s.imposed_displacement for s in steps])
-    analytic_imposed, analytic = tension_analytic(p, ny, np.array([s.gauges["crack_opening"] for s in steps]))
+    openings = np.array([s.gauges["crack_opening"] for s in steps])
+    analytic_imposed, analytic = tension_analytic(p, ny, openings, loads)
     peak_imposed = p.tensile_strength * p.weak_factor * p.height / p.normal_modulus
     law = problem.law
     f = p.tensile_strength * p.weak_factor
