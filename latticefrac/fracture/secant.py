@@ -40,6 +40,14 @@ from latticefrac.vocabulary import ShearCoupling, SolverKind
 
 SHEAR_PATH_INTERVALS = 16
 
+TOLERATED_GROWTH = 1.2
+"""A residual that grows keeps the factor while it stays below this factor x the smallest residual
+since the factorisation: it grows as new cracks soften, which a fresh factor does not undo, and
+the bound stops a stale factor's slow divergence. On the 100 mm direct-tension run refactorising
+at any growth took 2703 iterations and 188 factorisations; a growth below 1.2 per iteration
+tolerated without that bound, 2701 and 94, but a stiff-shear panel (tests/test_stress.py, E_s =
+10 E_n) then failed a step; with it, 2717 and 97, and that panel converges."""
+
 
 class SecantState:
     """The mutable state of one fracture run: committed displacements, openings kappa and
@@ -106,6 +114,7 @@ class SecantState:
         self.factored_ratio = np.full(shape, np.nan)  # the ratios of the last factorisation
         self.factor_rate: float | None = None  # residual reduction of the last iteration that refactorised
         self.stale_iterations = 0  # iterations since the last factorisation
+        self.drift = (1.0, 1.0)  # residual since the last factorisation over the one there: now, smallest
 
     def opening(self, jump: np.ndarray) -> np.ndarray:
         """The opening kappa tracks (m, g), mm, of jumps (m, g, 2): the normal jump (paper) or
@@ -150,6 +159,7 @@ class SecantState:
         self.linear.update(self.kff)
         self.factored_ratio = ratio.copy()
         self.stale_iterations = 0
+        self.drift = (1.0, 1.0)
 
     def _assemble(self, ratio: np.ndarray) -> int:
         """Refill the matrices for ``ratio`` (m, g): only the elements whose ratio changed since
@@ -171,14 +181,19 @@ class SecantState:
         beats the reduction measured on the iteration after the last factorisation (in this
         attempt or an earlier one), and for at most refactor_cost iterations in a row (a fresh
         factor's reduction changes as cracks open, so it is measured again). A factor serves
-        at least two iterations, and a growing residual refactorises after that. Decisions
+        at least two iterations; after that a growing residual refactorises once it exceeds
+        ``TOLERATED_GROWTH`` x the smallest since the factorisation (``drift``). Decisions
         use residual reductions only, never timings, so that runs are repeatable."""
         opts = self.problem.options
         if not (opts.reuse_factor and self.linear.direct and self.linear.stats.factorisations):
             return True
+        if last_rate is not None:
+            self.drift = (self.drift[0] * last_rate, min(self.drift[1], self.drift[0] * last_rate))
         if last_rate is None or np.array_equal(ratio, self.factored_ratio):
             return False
         if self.stale_iterations == 0:
+            return False  # the last iteration's rate is the fresh factor's own: new cracks, not its age
+        if last_rate >= 1.0 and self.drift[0] < TOLERATED_GROWTH * self.drift[1]:
             return False
         if last_rate >= 1.0 or self.factor_rate is None or self.stale_iterations >= opts.refactor_cost:
             return True
