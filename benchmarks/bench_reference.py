@@ -51,8 +51,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import README, RESULTS, load_average, log, machine, machine_line, write_json, write_readme_section
-from _common import fmt_summary as fmt
+from _common import README, RESULTS, load_average, log, machine, machine_line, secs, write_json, write_readme_section
 from bench_oofem import (
     REFERENCE_OPTIONS,
     curve_stats,
@@ -289,8 +288,8 @@ def curve_of(rec: dict[str, Any]) -> dict[str, Any]:
 def assemble(
     runs: dict[str, dict[str, Any]], specs: Sequence[RunSpec], oofem: dict[str, dict[str, Any]]
 ) -> dict[str, Any]:
-    """The result: the references (settings, counts, curves), the band (its end, peak, width and
-    its envelope on ``band_grid``), and every compared curve against it."""
+    """The result: the references (settings, counts, curves), the band (its end, peak and width;
+    the envelope follows from the references' curves) and every compared curve against it."""
     refs = [s for s in specs if s.kind == "reference" and s.steps]
     band = reference_band([runs[s.label] for s in refs])
     references = {}
@@ -298,8 +297,6 @@ def assemble(
         rec = runs[s.label]
         references[s.label] = {"residual_tolerance": s.tolerance, "targets": s.steps, **REFERENCE_OPTIONS}
         references[s.label] |= ours_summary([rec]) | {"curve": curve_of(rec)}
-    grid = band_grid(band)
-    low, high = band_at(band, grid)
     ref_peaks = [r["peak_load"] for r in references.values()]
     ref_at = [r["displacement_at_peak"] for r in references.values()]
     compared: dict[str, dict[str, Any]] = {}
@@ -320,7 +317,6 @@ def assemble(
             "reference_peaks": [min(ref_peaks), max(ref_peaks)],
             "reference_peak_displacements": [min(ref_at), max(ref_at)],
             **band_width(band),
-            "envelope": {"imposed": grid, "low": low, "high": high},
         },
         "compared": compared,
     }
@@ -357,14 +353,14 @@ def section(result: dict[str, Any]) -> str:
     ]
     for label, r in refs.items():
         out.append(
-            f"| {label} | {r['residual_tolerance']:g} | {r['steps_converged']} / {r['targets']} | {r['steps_cut']} "
+            f"| {label} | {tol_label(r['residual_tolerance'])} | {r['steps_converged']} / {r['targets']} | {r['steps_cut']} "
             f"| {r['total_iterations']} | {r['max_step_iterations']} | {r['total_factorisations']} "
-            f"| {r['peak_load']:.4g} N ({r['displacement_at_peak'] * 1e3:.4g}) | {fmt(r['seconds'])} |"
+            f"| {r['peak_load']:.4g} N ({r['displacement_at_peak'] * 1e3:.4g}) | {secs(r['seconds']['median'])} |"
         )
     out += [
         "",
-        f"The band, over 0 to {b['u_max'] * 1e3:.4g} um: reference peaks {lo:.4g} to {hi:.4g} N at {ulo * 1e3:.4g} "
-        f"to {uhi * 1e3:.4g} um; widest {b['max_width_over_peak']:.2%} of the highest peak, at "
+        f"The band, over 0 to {b['u_max'] * 1e3:.4g} um: reference peaks {span(lo, hi, 1, 'N')} at "
+        f"{span(ulo, uhi, 1e3, 'um')}; widest {b['max_width_over_peak']:.2%} of the highest peak, at "
         f"{b['at_displacement'] * 1e3:.4g} um. Outside band: the largest distance of a curve's converged point "
         "from the band (below its lowest or above its highest reference), over the highest reference peak; "
         "mean to middle: mean |F - (low + high) / 2| over that peak.",
@@ -377,7 +373,7 @@ def section(result: dict[str, Any]) -> str:
         d = c["against_band"]
         counts = "- | - | -"
         if c["source"] == "latticefrac":
-            counts = f"{c['total_iterations']} | {c['total_factorisations']} | {fmt(c['seconds'])}"
+            counts = f"{c['total_iterations']} | {c['total_factorisations']} | {secs(c['seconds']['median'])}"
         if not d["points"]:
             out.append(f"| {label} | {c['steps_converged']} / {c['steps']} | {counts} | no point in range | | | |")
             continue
@@ -393,17 +389,22 @@ def section(result: dict[str, Any]) -> str:
     return "\n".join(out + [""] + loads_table(result)).rstrip()
 
 
+def span(lo: float, hi: float, scale: float, unit: str) -> str:
+    """'300.3 to 300.5 N', or '20.5 um' when both ends print alike (times ``scale``)."""
+    a, b = f"{lo * scale:.4g}", f"{hi * scale:.4g}"
+    return f"{a} {unit}" if a == b else f"{a} to {b} {unit}"
+
+
 def loads_table(result: dict[str, Any]) -> list[str]:
     """Markdown: every curve's load (N) at ``LOADS_AT`` (interpolated between converged points),
     and the band's low and high there."""
     us = list(LOADS_AT)
-    env = result["band"]["envelope"]
-    rows: list[tuple[str, list[float | None]]] = [
-        (k, loads_at(r["curve"], us)) for k, r in result["references"].items()
-    ]
-    for name in ("low", "high"):
-        band_edge = {"imposed": env["imposed"], "load": env[name], "converged": [True] * len(env[name])}
-        rows.append((f"band {name}", loads_at(band_edge, us)))
+    refs = result["references"]
+    rows: list[tuple[str, list[float | None]]] = [(k, loads_at(r["curve"], us)) for k, r in refs.items()]
+    band = reference_band([r["curve"] for r in refs.values()])
+    within = np.array([u for u in us if u <= band.u_max])
+    for name, edge in zip(("low", "high"), band_at(band, within)):
+        rows.append((f"band {name}", edge.tolist() + [None] * (len(us) - len(within))))
     rows += [(k, loads_at(c["curve"], us)) for k, c in result["compared"].items()]
     out = [
         "Loads (N) along the drop after the peak, interpolated linearly between converged points:",
@@ -430,7 +431,8 @@ def write_section(text: str, readme: Path = README) -> bool:
 
 
 def parse_references(text: str) -> list[tuple[float, int]]:
-    """'1e-4@200,1e-5@400' -> [(1e-4, 200), (1e-5, 400)]; ValueError naming the item otherwise."""
+    """'1e-4@200,1e-5@400' -> [(1e-4, 200), (1e-5, 400)]; ValueError naming the item otherwise
+    (not TOL@STEPS, not positive, or listed twice)."""
     out = []
     for item in (x.strip() for x in text.split(",")):
         tol, _, steps = item.partition("@")
@@ -440,6 +442,8 @@ def parse_references(text: str) -> list[tuple[float, int]]:
             raise ValueError(f"--references takes TOL@STEPS items, got {item!r}") from None
         if not (pair[0] > 0 and pair[1] > 0):
             raise ValueError(f"--references: TOL and STEPS must be positive, got {item!r}")
+        if pair in out:
+            raise ValueError(f"--references lists {item!r} twice")
         out.append(pair)
     return out
 

@@ -109,7 +109,7 @@ def test_loads_at_interpolates_and_stops_at_the_last_converged_point():
 
 def test_parse_references_and_its_refusals():
     assert br.parse_references("1e-4@200, 1e-5@400") == [(1e-4, 200), (1e-5, 400)]
-    for bad in ("1e-4", "x@200", "1e-4@0", "-1@10"):
+    for bad in ("1e-4", "x@200", "1e-4@0", "-1@10", "1e-4@200,1.0e-4@200"):
         with pytest.raises(ValueError, match="--references"):
             br.parse_references(bad)
     with pytest.raises(SystemExit):
@@ -173,9 +173,21 @@ def test_assemble_and_section_on_fake_runs():
         "oofem_skipped": "",
     }
     text = br.section(result)
-    assert "| fixed 1e-6@2 | 2 / 2 | 6 | 2 | 1.5 s / 1.5 s | 60 N (2000) | 20.00% (2000, below) |" in text
+    assert "| fixed 1e-6@2 | 2 / 2 | 6 | 2 | 1.5 s | 60 N (2000) | 20.00% (2000, below) |" in text
+    assert "| 1e-5@5 | 1e-5 | 5 / 5 | 0 | 15 | 3 | 5 | 90 N (1500) | 1.5 s |" in text
     assert "| OOFEM default deck | 2 / 2 | - | - | - |" in text
     assert "widest 30.00% of the highest peak, at 1000 um" in text
+
+
+def test_loads_table_gives_the_band_up_to_its_end_only():
+    r1 = curve([0.02, 0.025], [300.0, 200.0])
+    r2 = curve([0.02, 0.03], [300.0, 50.0])
+    result = {"references": {"r1": {"curve": r1}, "r2": {"curve": r2}}, "compared": {}}
+    rows = {ln.split(" | ")[0][2:]: ln.strip("| ").split(" | ")[1:] for ln in br.loads_table(result)[4:]}
+    # 22 um: r1 260, r2 250; 25 um: r1 200, r2 175; past 25 um, r1 and the band have ended
+    assert rows["band low"][3] == "250.0" and rows["band high"][3] == "260.0"
+    assert rows["band low"][6] == "175.0" and rows["band high"][6] == "200.0"
+    assert rows["band low"][7] == "-" and rows["r1"][7] == "-" and rows["r2"][11] == "50.0"
 
 
 def test_write_section_only_between_existing_markers(tmp_path):
