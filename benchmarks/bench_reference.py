@@ -260,12 +260,12 @@ def oofem_curves(path: Path, params: dict[str, Any]) -> tuple[dict[str, dict[str
     bench_oofem at ``path``, and why none were taken ('' when some were): the file is missing, has
     no fracture part, or its scene differs from ``params`` in a field both record."""
     if not path.exists():
-        return {}, f"{path} is missing"
+        return {}, f"{path.name} is missing"
     fracture = json.loads(path.read_text()).get("fracture") or {}
     stored = fracture.get("params", {})
     differ = sorted(k for k in set(stored) & set(params) if stored[k] != params[k])
     if differ:
-        return {}, f"{path}: another scene ({', '.join(f'{k} {stored[k]} != {params[k]}' for k in differ)})"
+        return {}, f"{path.name}: another scene ({', '.join(f'{k} {stored[k]} != {params[k]}' for k in differ)})"
     out = {}
     for deck, runs in fracture.get("oofem_runs", {}).items():
         run = runs[0] if runs else {}
@@ -274,7 +274,7 @@ def oofem_curves(path: Path, params: dict[str, Any]) -> tuple[dict[str, dict[str
         load = run["load"][1:]
         conv = run["converged"][1:] if len(run["converged"]) == len(run["load"]) else [True] * len(load)
         out[f"OOFEM {deck} deck"] = {"imposed": run["imposed"][1:], "load": load, "converged": conv}
-    return out, "" if out else f"{path} holds no OOFEM fracture run"
+    return out, "" if out else f"{path.name} holds no OOFEM fracture run"
 
 
 # ------------------------------------------------------------------------------ result
@@ -525,7 +525,7 @@ def measure(a: argparse.Namespace) -> dict[str, Any]:
         "nodes": problem.lattice.n_nodes,
         "jobs": a.jobs,
         "numba_threads": max(1, (os.cpu_count() or 1) // a.jobs) if a.jobs > 1 else info["numba_threads"],
-        "oofem_source": a.oofem,
+        "oofem_source": os.path.relpath(a.oofem, RESULTS.parent) if a.oofem else "",
         "json": os.path.relpath(a.json, RESULTS.parent),
         "oofem_skipped": skipped,
     }
