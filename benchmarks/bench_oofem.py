@@ -2,14 +2,14 @@
 
     .venv/bin/python benchmarks/bench_oofem.py [--sizes 2,1,0.5] [--repeat 3] [--fracture-repeat 2]
         [--deck default|matched|both] [--rtolf 1e-3] [--matched-rtolf 1.4e-4] [--matched-manrmsteps 5]
-        [--maxiter 1000] [--controls displacement,dissipation[,events]] [--reference-tolerance 1e-6]
+        [--maxiter 1000] [--controls displacement,dissipation[,events]] [--reference-tolerance 0] [--band PATH]
         [--no-fracture] [--fracture-param KEY=VALUE ...] [--wait-idle SECONDS] [--keep DIR]
         [--json PATH] [--no-readme]
 
 On a busy 2-core machine (load average 5) the elastic part takes about 1 minute (OOFEM's 0.5 mm
 solve most of it); each fracture repeat about 4 minutes for OOFEM's default deck, 11 for the
-matched one and 2 for latticefrac's displacement and dissipation controls, and latticefrac's
-reference run once about 4 more ("events" at 100 teeth takes far longer at this size).
+matched one and 2 for latticefrac's displacement and dissipation controls, and a fixed-step
+reference (if asked for) once about 4 more ("events" at 100 teeth takes far longer at this size).
 
 (1) Elastic solve of a 100 x 100 mm Voronoi lattice (``voronoi_lattice(rectangle(100, 100), d,
 seed=1)``, d = --sizes in mm), E_n 30 GPa, E_s 9 GPa, 2 Gauss points, bottom fixed in u and v,
@@ -52,12 +52,16 @@ state (OOFEM's own reproduces the last errors of its log). Its stdout (the NRSol
 to a file: a step counts as converged when it stopped before maxiter or its last force errors
 are all below rtolf ("Equilibrium reached" is printed in both cases).
 
-The curves of latticefrac's controls are compared with a reference: latticefrac under
-displacement control at residual_tolerance --reference-tolerance (1e-6), the same steps, run
-once after the timed runs (``REFERENCE_OPTIONS``: more iterations, no stagnation cut):
-max |F - F_ref(u)| / max F_ref with F_ref interpolated linearly at each run's displacements u
-(``against_reference``). The matched deck's step at 0.02 mm needs more than 300 OOFEM iterations,
-hence maxiter 1000 (the default deck never needs 300).
+The curves of latticefrac's controls and OOFEM's are measured against the band that
+latticefrac's step- and tolerance-refined reference runs span, as ``bench_reference.py`` stored it
+(--band, benchmarks/results/reference.json; skipped when missing or of another scene): "outside
+the band" = max over a run's converged points of how far F lies outside the references' loads at
+its u, over their peak. A fixed-step reference (--reference-tolerance TOL > 0: displacement
+control at residual_tolerance TOL, the same 100 steps, ``REFERENCE_OPTIONS``) is run only on
+request: in full 1 um steps it drops after the peak onto a more damaged branch than refined steps
+do, about 20 % of the peak below the band at 0.022-0.023 mm (``against_reference``). The matched
+deck's step at 0.02 mm needs more than 300 OOFEM iterations, hence maxiter 1000 (the default deck
+never needs 300).
 
 The two damage models differ (OOFEM: one scalar damage per element from an elliptic
 normal/shear criterion evaluated at one point, its exponential law on the inelastic opening;
@@ -91,6 +95,7 @@ from typing import Any
 
 import numpy as np
 from _common import (
+    RESULTS,
     busy_cpu_seconds,
     load_average,
     log,
@@ -712,9 +717,12 @@ def bench_fracture(
     controls: list[str],
     reference_tolerance: float,
     workdir: Path,
+    band_path: Path | None = None,
 ) -> dict[str, Any]:
     """The OOFEM decks (name -> (rtolf, manrmsteps)) and latticefrac's controls, ``repeat`` runs of
-    each in turn, then latticefrac's reference (displacement control, ``reference_tolerance``)."""
+    each in turn, then latticefrac's fixed-step reference (displacement control,
+    ``reference_tolerance``; 0: none); every curve against the refined references' band stored at
+    ``band_path`` (``bench_reference.py``), when it holds this scene."""
     p, problem = fracture_problem(overrides)
     lat = problem.lattice
     fields: tuple[str, ...] = ("width", "height", "min_distance", "normal_modulus", "shear_modulus")
@@ -753,25 +761,98 @@ def bench_fracture(
                     f"  latticefrac: {ours['seconds']:.3g} s, {sum(ours['iterations'])} iterations, "
                     f"{sum(ours['factorisations'])} factorisations, {len(ours['load'])} steps"
                 )
-    log(f"fracture reference: latticefrac, displacement control, residual_tolerance {reference_tolerance:g}")
-    ref = ours_fracture(reference_problem(overrides, reference_tolerance))
-    rec["reference"] = {"residual_tolerance": reference_tolerance, **REFERENCE_OPTIONS, **ours_summary([ref])}
-    rec["reference"]["targets"] = len(problem.targets)
-    rec["reference_curve"] = {k: ref[k] for k in ("imposed", "load", "converged")}
+    ref = None
+    if reference_tolerance > 0:
+        log(f"fracture reference: latticefrac, displacement control, residual_tolerance {reference_tolerance:g}")
+        ref = ours_fracture(reference_problem(overrides, reference_tolerance))
+        rec["reference"] = {"residual_tolerance": reference_tolerance, **REFERENCE_OPTIONS, **ours_summary([ref])}
+        rec["reference"]["targets"] = len(problem.targets)
+        rec["reference_curve"] = {k: ref[k] for k in ("imposed", "load", "converged")}
+    band = stored_band(band_path, rec["params"])
+    if band is not None:
+        rec["band"] = {"source": str(band_path), **band[1]}
     rec["oofem"], rec["ours"], rec["agreement"] = {}, {}, {}
     for name, runs in rec["oofem_runs"].items():
         ok = [x for x in runs if "error" not in x]
         if ok:
             rec["oofem"][name] = oofem_summary(ok, maxiter, *decks[name])
+            if band is not None:
+                rec["oofem"][name]["against_band"] = band_measure(band[0], ok[-1], drop_first=True)
             if "displacement" in controls:
                 rec["agreement"][name] = compare_curves(rec["ours_runs"]["displacement"][-1], ok[-1])
     for control, runs in rec["ours_runs"].items():
         rec["ours"][control] = ours_summary(runs)
-        rec["ours"][control]["against_reference"] = against_reference(runs[-1], ref)
+        if ref is not None:
+            rec["ours"][control]["against_reference"] = against_reference(runs[-1], ref)
+        if band is not None:
+            rec["ours"][control]["against_band"] = band_measure(band[0], runs[-1])
     return rec
 
 
+def stored_band(path: Path | None, params: dict[str, Any]) -> tuple[Any, dict[str, Any]] | None:
+    """(``bench_reference.Band``, its summary) of the refined references stored at ``path``, or None
+    when there is no such file or it holds another scene (its ``params`` differ from ``params``)."""
+    if path is None or not Path(path).exists():
+        return None
+    from bench_reference import reference_band  # imports this module: only when called
+
+    stored = json.loads(Path(path).read_text())
+    if any(stored["params"].get(k) != v for k, v in params.items() if k in stored["params"]):
+        log(f"{path} holds another scene: no band")
+        return None
+    band = reference_band([r["curve"] for r in stored["references"].values()])
+    return band, {"references": list(stored["references"]), "commit": stored["machine"]["commit"], **stored["band"]}
+
+
+def band_measure(band: Any, run: dict[str, Any], drop_first: bool = False) -> dict[str, Any]:
+    """``bench_reference.against_band`` of a run's curve (``imposed``, ``load``, ``converged``;
+    ``drop_first``: without OOFEM's t = 0 step)."""
+    from bench_reference import against_band
+
+    keys = ("imposed", "load", "converged")
+    curve = {k: list(run[k][1:] if drop_first else run[k]) for k in keys}
+    if len(curve["converged"]) != len(curve["load"]):  # an OOFEM log that lists fewer steps
+        curve["converged"] = [True] * len(curve["load"])
+    return against_band(band, curve)
+
+
 # ---------------------------------------------------------------------------------- report
+
+
+def curve_accuracy(f: dict[str, Any]) -> list[str]:
+    """The paragraph that says what the curves are measured against: the band of refined
+    references (``bench_reference.py``) and the fixed-step reference, where run."""
+    out = []
+    if "band" in f:
+        b = f["band"]
+        oofem = "; ".join(
+            f"OOFEM {name} deck {q['against_band']['outside_band_over_peak']:.1%} outside it"
+            for name, q in f["oofem"].items()
+            if q.get("against_band", {}).get("points")
+        )
+        out += [
+            f"Curve accuracy: against the band that latticefrac's step- and tolerance-refined reference runs "
+            f"span ({', '.join(b['references'])}, TOL@STEPS, displacement control; `bench_reference.py`, "
+            f"stored by commit {b['commit']}; up to {b['max_width_over_peak']:.1%} of the peak wide, at "
+            f"{b['at_displacement'] * 1e3:.4g} um, where the crack path bifurcates): outside the band = max over "
+            "a run's converged points of how far F lies outside the references' loads at its u, over their peak"
+            + (f" ({oofem}; the damage models differ)." if oofem else "."),
+            "",
+        ]
+    ref = f.get("reference")
+    if ref:
+        out += [
+            f"Fixed-step reference: latticefrac, displacement control, residual_tolerance {ref['residual_tolerance']:g} "
+            f"(max_iterations {ref['max_iterations']}, stagnation_window {ref['stagnation_window']}), the same "
+            f"steps, {ref['steps_converged']} of {ref['targets']} converged"
+            + (f" (it stopped: {ref['failure']})" if ref["failure"] else "")
+            + f": peak {ref['peak_load']:.4g} N at {ref['displacement_at_peak'] * 1e3:.4g} um, "
+            f"{ref['total_iterations']} iterations, {ref['steps_cut']} steps cut, {fmt(ref['seconds'])}. In full 1 um "
+            "steps it drops after the peak onto a more damaged branch than refined steps do (bench_reference.py), "
+            "so its curve error measures the step, not the control. Curve error: max |F - F_ref(u)| / F_ref peak.",
+            "",
+        ]
+    return out
 
 
 def tables(result: dict[str, Any], command: str) -> str:
@@ -893,36 +974,24 @@ def fracture_tables(f: dict[str, Any]) -> list[str]:
     for name, runs in f["oofem_runs"].items():
         if name not in f["oofem"]:
             out.append(f"| {name} | failed: {runs[-1]['error'].splitlines()[0]} |")
-    ref = f["reference"]
+    out += curve_accuracy(f)
     out += [
-        "",
-        f"Reference: latticefrac, displacement control, residual_tolerance {ref['residual_tolerance']:g} "
-        f"(max_iterations {ref['max_iterations']}, stagnation_window {ref['stagnation_window']}), the same steps, {ref['steps_converged']} of {ref['targets']} converged"
-        + (f" (it stopped: {ref['failure']})" if ref["failure"] else "")
-        + f": peak {ref['peak_load']:.4g} N at {ref['displacement_at_peak'] * 1e3:.4g} "
-        f"um, {ref['total_iterations']} iterations, {ref['steps_cut']} steps cut, {fmt(ref['seconds'])}. "
-        "Steps cut: steps taken in more than one substep (halved after a failed or stalled attempt), "
-        "which can lead past the peak to another equilibrium than one full step does. Curve error: max |F - F_ref(u)| / "
-        "F_ref peak over each run's converged points, F_ref interpolated linearly at the run's "
-        "displacements (where it was reached); outside the bracket: how far F lies outside the loads of the "
-        "two reference steps either side of u, over F_ref peak, the part of the curve error that the "
-        "reference resolves (where F_ref drops steeply between two steps, the straight line between them "
-        "is not the curve).",
-        "",
         "| latticefrac control | wall | steps converged | steps cut | total iterations | factorisations "
-        "| curve error (at um) | outside the reference's bracket | peak load | load avg | others |",
+        "| outside the band (at um) | curve error against the fixed-step reference (at um) | peak load "
+        "| load avg | others |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for control, o in f["ours"].items():
-        dev = o["against_reference"]
-        err, out_of = "-", "-"
+        dev, ob = o.get("against_reference", {}), o.get("against_band", {})
+        err, off = "-", "-"
         if dev.get("points"):
             err = f"{dev['max_abs_diff_over_ref_peak']:.2%} ({dev['at_displacement'] * 1e3:.4g})"
-            out_of = f"{dev['max_outside_bracket_over_ref_peak']:.2%}"
+        if ob.get("points"):
+            off = f"{ob['outside_band_over_peak']:.2%} ({ob['at_displacement'] * 1e3:.4g})"
         out.append(
             f"| {control} | {fmt(o['seconds'])} | {o['steps_converged']} / {o['steps']} | {o['steps_cut']} "
             f"| {o['total_iterations']} "
-            f"| {o['total_factorisations']} | {err} | {out_of} | {o['peak_load']:.4g} N | "
+            f"| {o['total_factorisations']} | {off} | {err} | {o['peak_load']:.4g} N | "
             f"{o['load_before'][0]:.1f} -> {o['load_after'][0]:.1f} | {o['other_cpu_cores']:.2f} |"
         )
     out.append("")
@@ -937,13 +1006,18 @@ def fracture_tables(f: dict[str, Any]) -> list[str]:
             cells = [ratio(q["steps_seconds"], o["seconds"]) for o in f["ours"].values()]
             out.append(f"| {name} | " + " | ".join(cells) + " |")
         out.append("")
-    accurate = {c: o for c, o in f["ours"].items() if o["against_reference"].get("points")}
-    accurate = {c: o for c, o in accurate.items() if o["against_reference"]["max_abs_diff_over_ref_peak"] <= 0.01}
+    key, what = (
+        ("against_band", "outside_band_over_peak")
+        if "band" in f
+        else ("against_reference", "max_abs_diff_over_ref_peak")
+    )
+    name = "the refined references' band" if "band" in f else "the fixed-step reference"
+    accurate = {c: o for c, o in f["ours"].items() if o.get(key, {}).get("points") and o[key][what] <= 0.01}
     if accurate:
         best = min(accurate, key=lambda c: accurate[c]["seconds"]["median"])
-        para(out, f"Fastest latticefrac control with its curve within 1 % of the reference's peak: {best}.")
+        para(out, f"Fastest latticefrac control with its curve within 1 % of the peak of {name}: {best}.")
     else:
-        para(out, "No latticefrac control kept its curve within 1 % of the reference's peak.")
+        para(out, f"No latticefrac control kept its curve within 1 % of the peak of {name}.")
     for name, a in f["agreement"].items():
         if a.get("common_steps"):
             para(
@@ -1024,8 +1098,14 @@ def main() -> None:
     p.add_argument(
         "--reference-tolerance",
         type=float,
-        default=1e-6,
-        help="residual_tolerance of latticefrac's reference run (displacement control, same steps)",
+        default=0.0,
+        help="residual_tolerance of a fixed-step reference run (displacement control, same steps; 0: none, "
+        "the curves are measured against --band)",
+    )
+    p.add_argument(
+        "--band",
+        default=str(RESULTS / "reference.json"),
+        help="bench_reference.py's result: the band of step- and tolerance-refined references ('' for none)",
     )
     p.add_argument("--maxiter", type=int, default=1000, help="OOFEM NRSolver iterations per step (maxiter)")
     p.add_argument("--no-fracture", action="store_true")
@@ -1086,7 +1166,14 @@ def main() -> None:
             if not a.no_fracture:
                 wait_idle(a.wait_idle)
                 result["fracture"] = bench_fracture(
-                    overrides, a.fracture_repeat, decks, a.maxiter, controls, a.reference_tolerance, workdir
+                    overrides,
+                    a.fracture_repeat,
+                    decks,
+                    a.maxiter,
+                    controls,
+                    a.reference_tolerance,
+                    workdir,
+                    Path(a.band) if a.band else None,
                 )
     section = tables(result, command)
     print(section)
