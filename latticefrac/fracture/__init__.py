@@ -3,6 +3,7 @@
 - ``options``: ``SecantOptions``, the tolerances and limits of the secant iteration;
 - ``problem``: ``FractureProblem``, ``StepResult``, targets and element-size checks;
 - ``secant``: ``SecantState``, the trial and committed state and its secant iteration (eq. 23);
+- ``response``: what the facets respond with (the paper's springs, or the homogeneous model);
 - ``driver``: ``run`` (a generator of ``StepResult``), ``run_controlled`` (the same under any
   control), ``execute`` (run to the end for observers) and ``summarize`` (the JSON summary);
 - ``control`` and ``indirect``: the cmod and dissipation controls (``run_cmod``,

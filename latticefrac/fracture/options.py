@@ -36,11 +36,12 @@ class SecantOptions:
     reuse_factor: iterations go on with the last factorisation of the secant matrix while that
     reduces the residual about as fast per unit of work as refactorising would, with
     ``refactor_cost`` the cost of a factorisation in iterations (see
-    ``SecantState.needs_factor``), which also caps the iterations on one factor. 32 by
-    measurement: on the 100 mm direct-tension run (4.8k unknowns, where a factorisation costs
-    about 8 stale-factor iterations) 8, 16, 32 and 64 gave 2458, 2543, 2703 and 2868
-    iterations with 362, 242, 188 and 168 factorisations, the least time at 32-48. The converged states satisfy the same test; the path between
-    them differs, so results differ within the tolerance. Only direct solvers keep a factor;
+    ``SecantState.needs_factor``), which also caps the iterations on one factor. On the 100 mm
+    direct-tension run (4.8k unknowns, where a factorisation costs about 8 stale-factor
+    iterations) 8, 16, 32 and 64 gave 2404, 2417, 2483 and 2508 iterations with 327, 233, 184
+    and 156 factorisations; 32 also ran the 50 random panels of
+    benchmarks/stress/realisations.py to the end. The converged states satisfy the same test;
+    the path between them differs, so results differ within the tolerance. Only direct solvers keep a factor;
     AMG sets up a hierarchy per iteration (unless reuse_hierarchy).
     stagnation_window: a (sub)step whose residual has not halved within this many iterations
     gives up at once and is halved, instead of running to max_iterations (0 disables; never

@@ -44,9 +44,9 @@ TOLERATED_GROWTH = 1.2
 """A residual that grows keeps the factor while it stays below this factor x the smallest residual
 since the factorisation: it grows as new cracks soften, which a fresh factor does not undo, and
 the bound stops a stale factor's slow divergence. On the 100 mm direct-tension run refactorising
-at any growth took 2703 iterations and 188 factorisations; a growth below 1.2 per iteration
-tolerated without that bound, 2701 and 94, but a stiff-shear panel (tests/test_stress.py, E_s =
-10 E_n) then failed a step; with it, 2717 and 97, and that panel converges."""
+at any growth took 2450 iterations and 287 factorisations, with this bound 2483 and 184. A growth
+below 1.2 per iteration tolerated without the bound made a stiff-shear panel (tests/test_stress.py,
+E_s = 10 E_n) fail a step."""
 
 
 class SecantState:
@@ -178,9 +178,9 @@ class SecantState:
         last factor (``ratio`` (m, g): the current moduli). An iteration with the last factor
         costs about 1 / (1 + refactor_cost) of one that refactorises, so the old factor is kept
         while its residual reduction per iteration, raised to the power 1 + refactor_cost,
-        beats the reduction measured on the iteration after the last factorisation (in this
-        attempt or an earlier one), and for at most refactor_cost iterations in a row (a fresh
-        factor's reduction changes as cracks open, so it is measured again). A factor serves
+        beats the reduction measured on the iteration after the last factorisation of this
+        attempt, and for at most refactor_cost iterations in a row (a fresh factor's reduction
+        changes as cracks open, so it is measured again in every attempt). A factor serves
         at least two iterations; after that a growing residual refactorises once it exceeds
         ``TOLERATED_GROWTH`` x the smallest since the factorisation (``drift``). Decisions
         use residual reductions only, never timings, so that runs are repeatable."""
@@ -240,6 +240,7 @@ class SecantState:
         scale = np.linalg.norm(internal[self.prescribed])
         rate: float | None = None
         history = [before]
+        self.factor_rate = None  # the reduction a fresh factor gives changes from attempt to attempt
         for k in range(1, opts.max_iterations + 1):
             refactor = self.needs_factor(rate, ratio)
             if refactor:
