@@ -627,15 +627,24 @@ def against_reference(run: dict[str, Any], ref: dict[str, Any]) -> dict[str, Any
     }
 
 
+def oofem_curve(run: dict[str, Any]) -> dict[str, list[Any]]:
+    """An OOFEM run's curve (``imposed`` mm, ``load`` N, ``converged``) without its t = 0 step;
+    every step counts as converged when the log listed fewer steps than the run has."""
+    load = list(run["load"][1:])
+    same = len(run["converged"]) == len(run["load"])
+    return {
+        "imposed": list(run["imposed"][1:]),
+        "load": load,
+        "converged": list(run["converged"][1:]) if same else [True] * len(load),
+    }
+
+
 def compare_curves(ours: dict[str, Any], peer: dict[str, Any]) -> dict[str, Any]:
     """Over the common load steps (same imposed displacement, both converged)."""
     o_u, o_f = np.asarray(ours["imposed"]), np.asarray(ours["load"])
-    p_u, p_f = np.asarray(peer["imposed"][1:]), np.asarray(peer["load"][1:])  # drop OOFEM's t = 0 step
-    p_ok = (
-        np.asarray(peer["converged"][1:], dtype=bool)
-        if len(peer["converged"]) == len(peer["load"])
-        else np.ones(len(p_f), dtype=bool)
-    )
+    curve = oofem_curve(peer)
+    p_u, p_f, p_ok = (np.asarray(curve[k]) for k in ("imposed", "load", "converged"))
+    p_ok = p_ok.astype(bool)
     n = min(len(o_f), len(p_f))
     same = np.isclose(o_u[:n], p_u[:n], rtol=1e-9, atol=1e-12)
     ok = same & np.asarray(ours["converged"][:n], dtype=bool) & p_ok[:n]
@@ -777,7 +786,7 @@ def bench_fracture(
         if ok:
             rec["oofem"][name] = oofem_summary(ok, maxiter, *decks[name])
             if band is not None:
-                rec["oofem"][name]["against_band"] = band_measure(band[0], ok[-1], drop_first=True)
+                rec["oofem"][name]["against_band"] = band_measure(band[0], oofem_curve(ok[-1]))
             if "displacement" in controls:
                 rec["agreement"][name] = compare_curves(rec["ours_runs"]["displacement"][-1], ok[-1])
     for control, runs in rec["ours_runs"].items():
@@ -804,15 +813,11 @@ def stored_band(path: Path | None, params: dict[str, Any]) -> tuple[Any, dict[st
     return band, {"references": list(stored["references"]), "commit": stored["machine"]["commit"], **stored["band"]}
 
 
-def band_measure(band: Any, run: dict[str, Any], drop_first: bool = False) -> dict[str, Any]:
-    """``bench_reference.against_band`` of a run's curve (``imposed``, ``load``, ``converged``;
-    ``drop_first``: without OOFEM's t = 0 step)."""
+def band_measure(band: Any, curve: dict[str, Any]) -> dict[str, Any]:
+    """``bench_reference.against_band`` of a curve (``imposed``, ``load``, ``converged``), imported
+    here because bench_reference imports this module."""
     from bench_reference import against_band
 
-    keys = ("imposed", "load", "converged")
-    curve = {k: list(run[k][1:] if drop_first else run[k]) for k in keys}
-    if len(curve["converged"]) != len(curve["load"]):  # an OOFEM log that lists fewer steps
-        curve["converged"] = [True] * len(curve["load"])
     return against_band(band, curve)
 
 

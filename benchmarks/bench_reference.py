@@ -57,6 +57,7 @@ from bench_oofem import (
     curve_stats,
     fracture_params,
     fracture_problem,
+    oofem_curve,
     ours_fracture,
     ours_summary,
     reference_problem,
@@ -271,9 +272,7 @@ def oofem_curves(path: Path, params: dict[str, Any]) -> tuple[dict[str, dict[str
         run = runs[0] if runs else {}
         if "error" in run or "load" not in run:
             continue
-        load = run["load"][1:]
-        conv = run["converged"][1:] if len(run["converged"]) == len(run["load"]) else [True] * len(load)
-        out[f"OOFEM {deck} deck"] = {"imposed": run["imposed"][1:], "load": load, "converged": conv}
+        out[f"OOFEM {deck} deck"] = oofem_curve(run)
     return out, "" if out else f"{path.name} holds no OOFEM fracture run"
 
 

@@ -187,15 +187,13 @@ class SecantState:
         opts = self.problem.options
         if not (opts.reuse_factor and self.linear.direct and self.linear.stats.factorisations):
             return True
-        if last_rate is not None:
-            self.drift = (self.drift[0] * last_rate, min(self.drift[1], self.drift[0] * last_rate))
         if last_rate is None or np.array_equal(ratio, self.factored_ratio):
             return False
         if self.stale_iterations == 0:
             return False  # the last iteration's rate is the fresh factor's own: new cracks, not its age
-        if last_rate >= 1.0 and self.drift[0] < TOLERATED_GROWTH * self.drift[1]:
-            return False
-        if last_rate >= 1.0 or self.factor_rate is None or self.stale_iterations >= opts.refactor_cost:
+        if last_rate >= 1.0:
+            return self.drift[0] >= TOLERATED_GROWTH * self.drift[1]
+        if self.factor_rate is None or self.stale_iterations >= opts.refactor_cost:
             return True
         fresh = min(max(self.factor_rate, 1e-3), 1.0 - 1e-9)
         return np.log(last_rate) * (1.0 + opts.refactor_cost) > np.log(fresh)
@@ -271,6 +269,7 @@ class SecantState:
             if after <= opts.residual_tolerance * scale or scale == 0.0:
                 return True, u, g, jump, k, lam
             rate = float(after / before) if before > 0 else 1.0
+            self.drift = (self.drift[0] * rate, min(self.drift[1], self.drift[0] * rate))
             if refactor:
                 self.factor_rate = rate
             before = after
