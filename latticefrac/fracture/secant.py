@@ -223,7 +223,7 @@ class SecantState:
         and the trial state is scaled to it before the openings are updated. Returns (converged,
         u, kappa, jump, iterations, lambda), jump (m, g, 2) the jumps the law sees
         (``response.law_jumps``). The matrices are refilled only to be factorised (or, for a
-        response that is not ``matrix_free``, for every internal-force evaluation).
+        response that is not ``matrix_free``, which reads them in ``correct``, at every force).
         """
         opts = self.problem.options
         free, response = self.free, self.response
@@ -245,7 +245,6 @@ class SecantState:
                 self._factorise(ratio)
             else:
                 self.stale_iterations += 1
-            # only the homogeneous response reads the matrices here, and ``_forces`` keeps them current for it
             response.correct(self.linear, self.full, u, internal, ratio, float(scale))
             u = self.model.tie(u)
             if not np.isfinite(u).all():
