@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_oofem.py [--sizes 2,1,0.5] [--repeat 3] [--fracture-repeat 2]
         [--deck default|matched|both] [--rtolf 1e-3] [--matched-rtolf 1.4e-4] [--matched-manrmsteps 5]
-        [--maxiter 1000] [--controls displacement,dissipation[,events]] [--reference-tolerance 0] [--band PATH]
+        [--maxiter 1000] [--controls displacement,dissipation[,events][,C@TOL]] [--reference-tolerance 0] [--band PATH]
         [--no-fracture] [--fracture-param KEY=VALUE ...] [--wait-idle SECONDS] [--keep DIR]
         [--json PATH] [--no-readme]
 
@@ -28,7 +28,8 @@ per component (u, v, theta): max |u_OOFEM - u_ours| / max |u_ours|.
 f_t 3 MPa, exponential softening G_f 0.0495 N/mm, 100 steps to 0.1 mm, bottom fixed in u and v,
 top moved in v and held in u), run by ``latticefrac.fracture.execute(problem, "cholmod",
 control=C)`` for each C of --controls (its options ``DirectTensionParams(control=C).control_options()``:
-"events" at the scene's 100 teeth; it takes long at this size), and an OOFEM deck of the same
+"events" at the scene's 100 teeth; it takes long at this size; C@TOL runs control C at
+residual_tolerance TOL instead of the scene's 1e-3, e.g. displacement@3e-3), and an OOFEM deck of the same
 nodes, elements and supports: ``latticedamage`` (``stype 3`` exponential, ``wf = G_f / f_t``,
 ``e0 = f_t / E_n``, ``a1 = E_s / E_n``, ``a2 = 1``; ``coh`` and ``ec`` left at their defaults 2 and
 10), ``NonLinearStatic nsteps N+1 controlmode 1 stiffmode 1 manrmsteps K rtolf R maxiter ..``
@@ -302,6 +303,20 @@ def bench_elastic(spacing: float, repeat: int, workdir: Path) -> dict[str, Any]:
 
 OUR_TOLERANCE = 1e-3  # latticefrac's residual_tolerance in the timed runs (DirectTensionParams' default)
 CONTROLS = ("displacement", "dissipation", "events")  # fracture.execute(..., control=...) this scene runs
+
+
+def control_spec(text: str) -> tuple[str, float | None]:
+    """(control, residual_tolerance or None for the scene's) of a --controls entry: C or C@TOL.
+    ValueError for a control not in ``CONTROLS`` or a tolerance outside (0, 1)."""
+    control, _, tolerance = text.strip().partition("@")
+    if control not in CONTROLS:
+        raise ValueError(f"control {control!r} is not one of {', '.join(CONTROLS)}")
+    if not tolerance:
+        return control, None
+    value = float(tolerance)
+    if not 0 < value < 1:
+        raise ValueError(f"residual_tolerance of {text!r} must lie in (0, 1), got {value!r}")
+    return control, value
 
 
 def deck_settings(a: argparse.Namespace) -> dict[str, tuple[float, int]]:
@@ -762,10 +777,17 @@ def bench_fracture(
                         f"  OOFEM: {peer['steps_seconds']:.3g} s stepping, {sum(peer['iterations'])} iterations, "
                         f"{above} steps above our {OUR_TOLERANCE:g}"
                     )
-            for control in controls:
-                log(f"fracture run {r + 1}/{repeat}: latticefrac, control {control}")
-                ours = ours_fracture(problem, control, fracture_params(overrides, control=control).control_options())
-                rec["ours_runs"][control].append(ours)
+            for spec in controls:
+                control, tolerance = control_spec(spec)
+                log(f"fracture run {r + 1}/{repeat}: latticefrac, control {spec}")
+                run_problem = problem
+                if tolerance is not None:
+                    run_problem = dataclasses.replace(
+                        problem, options=dataclasses.replace(problem.options, residual_tolerance=tolerance)
+                    )
+                options = fracture_params(overrides, control=control).control_options()
+                ours = ours_fracture(run_problem, control, options)
+                rec["ours_runs"][spec].append(ours)
                 log(
                     f"  latticefrac: {ours['seconds']:.3g} s, {sum(ours['iterations'])} iterations, "
                     f"{sum(ours['factorisations'])} factorisations, {len(ours['load'])} steps"
@@ -1097,8 +1119,9 @@ def main() -> None:
     p.add_argument("--matched-manrmsteps", type=int, default=5, help="manrmsteps of the matched deck")
     p.add_argument(
         "--controls",
-        default="displacement,dissipation",
-        help=f"latticefrac fracture controls, comma-separated, of {', '.join(CONTROLS)}",
+        default="displacement,displacement@3e-3,dissipation",
+        help=f"latticefrac fracture controls, comma-separated, of {', '.join(CONTROLS)}; C@TOL: at residual_tolerance "
+        "TOL (e.g. displacement@3e-3)",
     )
     p.add_argument(
         "--reference-tolerance",
@@ -1150,8 +1173,11 @@ def main() -> None:
     overrides = dict(x.split("=", 1) for x in a.fracture_param)
     decks = deck_settings(a)
     controls = [c.strip() for c in a.controls.split(",") if c.strip()]
-    unknown = sorted(set(controls) - set(CONTROLS))
-    if unknown or not controls:
+    try:
+        [control_spec(c) for c in controls]
+    except ValueError as exc:
+        p.error(f"--controls takes some of {', '.join(CONTROLS)}, each optionally @TOL: {exc}")
+    if not controls:
         p.error(f"--controls takes some of {', '.join(CONTROLS)}, got {a.controls!r}")
     result = {"sizes": a.sizes}
     with contextlib.ExitStack() as stack:

@@ -54,6 +54,13 @@ def as_float_array(name: str, values: np.ndarray, shape: tuple[int, ...]) -> np.
 
     Raises InputError naming ``name`` and the shape it got otherwise.
     """
+    if (
+        type(values) is np.ndarray
+        and values.dtype == np.float64
+        and values.shape == shape
+        and values.flags.c_contiguous
+    ):
+        return values  # the secant iteration's own arrays: skip the dtype checks
     a = np.asarray(values)
     if a.shape != shape:
         raise InputError(f"{name} must have shape {shape}, got {a.shape}")

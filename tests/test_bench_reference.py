@@ -198,3 +198,16 @@ def test_write_section_only_between_existing_markers(tmp_path):
     readme.write_text("a\n<!-- bench_reference:start -->\nold\n<!-- bench_reference:end -->\nb\n")
     assert br.write_section("new", readme)
     assert readme.read_text() == "a\n<!-- bench_reference:start -->\nnew\n<!-- bench_reference:end -->\nb\n"
+
+
+def test_bench_oofem_control_specs_take_a_tolerance_and_refuse_bad_ones():
+    import bench_oofem as bo
+
+    assert bo.control_spec("displacement") == ("displacement", None)
+    assert bo.control_spec(" displacement@3e-3") == ("displacement", 3e-3)
+    assert bo.control_spec("dissipation@0.5") == ("dissipation", 0.5)
+    for bad in ("newton", "displacement@0", "displacement@1.5", "cmod@1e-3"):
+        with pytest.raises(ValueError):
+            bo.control_spec(bad)
+    with pytest.raises(ValueError):
+        bo.control_spec("displacement@x")

@@ -1,6 +1,6 @@
 """The cheaper bookkeeping of the secant iteration against the naive NumPy it replaced: the
-changed elements, the nodes whose rows are refilled, the BLAS thread limit around each solve
-and the CHOLMOD solver's reuse of its CSC view."""
+changed elements, the nodes whose rows are refilled, the BLAS thread limit around each solve,
+the CHOLMOD solver's reuse of its CSC view and the secant ratios evaluated at the grown points only."""
 
 from __future__ import annotations
 
@@ -124,3 +124,20 @@ def test_cholmod_limits_blas_threads_around_a_supernodal_factor_only(mode, block
     x = solver.solve(np.ones(40))
     assert Counting.entered == blocks
     np.testing.assert_allclose(matrix @ x, np.ones(40), rtol=1e-12)
+
+
+@pytest.mark.parametrize("coupling", ["paper", "coupled"])
+def test_secant_ratio_from_a_base_evaluates_the_grown_points_to_the_same_ratios(coupling):
+    from latticefrac.fracture.secant import SecantState
+    from latticefrac.scenes.fracture import panel_problem
+    from latticefrac.scenes.params import DirectTensionParams
+
+    params = DirectTensionParams(width=12.0, height=12.0, min_distance=2.0, steps=4, shear_coupling=coupling)
+    state = SecantState(panel_problem(params), "superlu", {})
+    rng = np.random.default_rng(3)
+    w0 = state.w0
+    base = w0 * rng.choice([0.0, 0.5, 2.0, 40.0], size=w0.shape)  # uncracked, cracked and on the floor
+    kappa = np.maximum(base, w0 * rng.choice([0.0, 0.9, 1.5, 3.0, 1e4], size=w0.shape))
+    whole = state.secant_ratio(kappa)
+    np.testing.assert_array_equal(state.secant_ratio(kappa, base, state.secant_ratio(base)), whole)
+    assert (whole < 1).any() and (whole == 1).any() and (whole == state.floor).any()  # every branch is exercised

@@ -24,8 +24,11 @@ import common
 import numpy as np
 from common import fmt, md_table, shorten, stats
 
+from latticefrac.fracture.options import SecantOptions
 from latticefrac.params import resolve
 from latticefrac.scenes import fracture as scenes
+
+DEFAULT_RELAXATION = SecantOptions().relaxation
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -51,6 +54,7 @@ def panel_overrides(a, seed) -> dict:
         "steps": a.steps,
         "stop_fraction": a.stop_fraction,
         "solver": a.solver,
+        "relaxation": a.relaxation,
     }
 
 
@@ -109,8 +113,10 @@ def tables(result, command) -> str:
         f"stop below {cfg['stop_fraction']} of the peak, solver {cfg['solver']}; E_n 25000, E_s 20000 MPa, "
         f"f_n 1 MPa, G_f 0.003 N/mm, exponential law; control {cfg.get('control', 'displacement')}"
         + (f" ({cfg.get('teeth')} teeth)" if cfg.get("control") == "events" else "")
+        + (f", relaxation {cfg.get('relaxation', 1.0)}" if cfg.get("control", "displacement") == "displacement" else "")
         + f". Wall time {result['wall_seconds']:.0f} s; over all runs {s['total_iterations']} secant iterations, "
-        f"{s['total_factorisations']} factorisations, {s['with_rescued_steps']} runs with monotone-rescued steps.",
+        f"{s['total_factorisations']} factorisations, {s['with_rescued_steps']} runs with monotone-rescued steps "
+        f"({sum(r.get('rescued_steps') or 0 for r in runs)} steps).",
         "",
         "### Health",
         "",
@@ -283,6 +289,12 @@ def main():
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--stop-fraction", type=float, default=0.02)
     ap.add_argument("--solver", default="auto")
+    ap.add_argument(
+        "--relaxation",
+        type=float,
+        default=DEFAULT_RELAXATION,
+        help="SecantOptions.relaxation of the runs (1: no relaxation)",
+    )
     ap.add_argument("--control", default="displacement", help="displacement, dissipation or events")
     ap.add_argument("--teeth", type=int, default=100, help="control events: saw-tooth teeth per Gauss point")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time (separate processes, 1 Numba thread each)")
@@ -366,12 +378,18 @@ def main():
         + (f" --jobs {a.jobs}" if a.jobs > 1 else "")
         + ("" if a.control == "displacement" else f" --control {a.control}")
         + (f" --teeth {a.teeth}" if a.control == "events" else "")
+        + ("" if a.relaxation == DEFAULT_RELAXATION else f" --relaxation {a.relaxation:g}")
     )
     section = tables(result, command)
     print(section)
     if not a.no_readme:
-        if a.control == "displacement":
+        if a.control == "displacement" and a.relaxation == DEFAULT_RELAXATION:
             common.write_readme_section("realisations", "Random realisations (`realisations.py`)", section)
+        elif a.control == "displacement":
+            title = (
+                f"Random realisations at relaxation {a.relaxation:g} (`realisations.py --relaxation {a.relaxation:g}`)"
+            )
+            common.write_readme_section(f"realisations-relaxation{a.relaxation:g}", title, section)
         else:
             title = f"Random realisations under control={a.control} (`realisations.py --control {a.control}`)"
             common.write_readme_section(f"realisations-{a.control}", title, section)

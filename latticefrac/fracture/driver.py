@@ -186,7 +186,7 @@ def _step_result(
     dissipated = (
         state.law_dissipation + state.shear_dissipation + state.compression_dissipation + state.auxiliary_dissipation
     )
-    on_floor, detached = floor_state(problem.lattice, state.ratio, state.floor, state.prescribed)
+    on_floor, detached = floor_state(problem.lattice, state.ratio, state.floor, state.prescribed, state.floor_cache)
     floor_force = float(np.abs(stress[:, :, 0] * state.area * on_floor).sum())
     return StepResult(
         step,

@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -127,6 +128,7 @@ class EventState:
         w0 = onset_openings(problem, geo)
         length = np.broadcast_to(geo.length[:, None], w0.shape)
         self.floor = problem.options.residual_ratio
+        self.floor_cache: dict[str, Any] = {}  # ``floor_state``'s count of detached particles
         mat = problem.material
         strength, toughness = local_strength(problem, w0.shape), local_toughness(problem, w0.shape)
         self.teeth = sawtooth(problem.law, w0, strength, length, mat.normal_modulus, teeth, self.floor, toughness)
@@ -289,7 +291,7 @@ def _result(
     jump, stress = lam * response[0], lam * response[1]
     reactions = state.reactions
     held = state.model.problem.supports.dofs
-    on_floor, detached = floor_state(problem.lattice, state.ratio, state.floor, held)
+    on_floor, detached = floor_state(problem.lattice, state.ratio, state.floor, held, state.floor_cache)
     area = state.area.reshape(state.ratio.shape)
     step, events, factorisations = counts
     return StepResult(

@@ -46,6 +46,11 @@ class SecantOptions:
     stagnation_window: a (sub)step whose residual has not halved within this many iterations
     gives up at once and is halved, instead of running to max_iterations (0 disables; never
     applied to the monotone rescue).
+    relaxation: the factor omega (0 < omega <= 1; 1: never) by which an attempt whose residual
+    keeps jumping up relaxes its trial openings, x + omega (G(x) - x) (``secant.OpeningRelaxation``:
+    the same equilibria, reached where the plain iteration oscillates). On the 50 random panels
+    of benchmarks/stress/realisations.py 0.5 cut the secant iterations from 215785 to 96966 and
+    the monotone-rescued steps from 90 to 33.
     predictor: the first iterate of a step extrapolates the openings of the cracks already open
     from the last two committed steps (the first secant stiffness is then close to the
     converged one).
@@ -63,6 +68,7 @@ class SecantOptions:
     reuse_factor: bool = True
     refactor_cost: float = 32.0
     stagnation_window: int = 50
+    relaxation: float = 0.5
 
     def __post_init__(self):
         for name in ("residual_tolerance", "residual_ratio"):
@@ -74,6 +80,8 @@ class SecantOptions:
         for name in ("max_cuts", "max_new_cracks", "max_onset_cuts", "stagnation_window"):
             if getattr(self, name) < 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not (0 < self.relaxation <= 1):
+            raise InputError(f"relaxation must lie in (0, 1], got {self.relaxation!r}")
         if not (self.refactor_cost >= 0 and np.isfinite(self.refactor_cost)):
             raise InputError(f"refactor_cost must be a finite number >= 0, got {self.refactor_cost!r}")
         if not (0 <= self.stop_fraction < 1):

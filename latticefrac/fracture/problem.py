@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -250,15 +250,24 @@ class StepScalars:
         return _balance(self.external_work, self.stored_energy, self.dissipated_energy)
 
 
-def floor_state(lattice: Lattice, ratio: np.ndarray, floor: float, held: np.ndarray) -> tuple[np.ndarray, int]:
+def floor_state(
+    lattice: Lattice, ratio: np.ndarray, floor: float, held: np.ndarray, cache: dict[str, Any] | None = None
+) -> tuple[np.ndarray, int]:
     """Which Gauss points (m, g) sit on the floor ratio ``floor`` (fully opened), and how many
-    particles are detached: held only by floor springs, with the dofs ``held`` prescribed."""
+    particles are detached: held only by floor springs, with the dofs ``held`` prescribed.
+    ``cache``, a dict kept by the caller over a run, holds the last count and the elements it
+    was counted for: the count (a rank analysis of the groups) is redone only when they change."""
     on_floor = ratio <= floor * (1 + 1e-12)
     active = ~on_floor.all(axis=1)
     if active.all():
         return on_floor, 0
+    if cache is not None and "active" in cache and np.array_equal(cache["active"], active):
+        return on_floor, int(cache["detached"])
     groups = underconstrained_groups(lattice.nodes, lattice.elements[active], held)
-    return on_floor, sum(len(members) for members, *_ in groups)
+    detached = sum(len(members) for members, *_ in groups)
+    if cache is not None:
+        cache.update(active=active, detached=detached)
+    return on_floor, detached
 
 
 def local_strength(problem: FractureProblem, shape: tuple[int, ...]) -> np.ndarray:

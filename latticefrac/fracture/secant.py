@@ -48,6 +48,47 @@ at any growth took 2450 iterations and 287 factorisations, with this bound 2483 
 below 1.2 per iteration tolerated without the bound made a stiff-shear panel (tests/test_stress.py,
 E_s = 10 E_n) fail a step."""
 
+OSCILLATION_GROWTH = 1.2
+"""An iteration whose residual grows by more than this factor counts towards an oscillation
+(``OpeningRelaxation``); smaller growths are a stale factor's, which ``TOLERATED_GROWTH`` handles."""
+OSCILLATION_COUNT = 5
+"""Growths beyond ``OSCILLATION_GROWTH`` in one attempt after which its openings are relaxed. With
+2 the notched regression scene (tests/regression, min_distance 4) took 1010 secant iterations
+instead of 605 (its peak 0.07 % higher) and the 100 mm direct-tension run 2508 instead of 2483; with
+5, 642 (the same peak) and 2483."""
+SMALLEST_RELAXATION = 0.25
+"""Each further growth halves the relaxation factor down to this share of ``SecantOptions.relaxation``."""
+
+
+class OpeningRelaxation:
+    """Under-relaxation of the trial openings of one attempt: the next moduli come from
+    x + omega (G(x) - x) instead of G(x), x the openings the last moduli came from. It starts
+    (omega < 1) once the residual has grown by more than ``OSCILLATION_GROWTH`` in
+    ``OSCILLATION_COUNT`` iterations (facets opening and closing in turn, which the plain
+    iteration repeats without end), at ``factor``; each further such growth halves omega, down
+    to ``SMALLEST_RELAXATION`` x factor. Its fixed points are the plain iteration's: a converged
+    state is an equilibrium under the moduli of its own openings, no damage is added (the
+    convergence test is made on G(x), before relaxing). On the 50 random panels of
+    benchmarks/stress/realisations.py (factor 0.5 against none): 96966 against 215785 secant
+    iterations, 13709 against 49483 factorisations, 33 against 90 monotone-rescued steps; seed 9
+    17828 against 93080 iterations, seed 37 2783 against 45244; peaks within 0.14 %."""
+
+    def __init__(self, factor: float) -> None:
+        self.factor = factor
+        self.omega = 1.0
+        self.growths = 0
+
+    def observe(self, rate: float) -> bool:
+        """Count an iteration's residual reduction ``rate`` (after / before); whether the next
+        moduli are to come from relaxed openings."""
+        if rate > OSCILLATION_GROWTH and self.factor < 1.0:
+            self.growths += 1
+            if self.omega < 1.0:
+                self.omega = max(0.5 * self.omega, SMALLEST_RELAXATION * self.factor)
+            elif self.growths >= OSCILLATION_COUNT:
+                self.omega = self.factor
+        return self.omega < 1.0
+
 
 class SecantState:
     """The mutable state of one fracture run: committed displacements, openings kappa and
@@ -115,6 +156,7 @@ class SecantState:
         self.factor_rate: float | None = None  # residual reduction of the last iteration that refactorised
         self.stale_iterations = 0  # iterations since the last factorisation
         self.drift = (1.0, 1.0)  # residual since the last factorisation over the one there: now, smallest
+        self.floor_cache: dict[str, Any] = {}  # ``problem.floor_state``'s count of detached particles
 
     def opening(self, jump: np.ndarray) -> np.ndarray:
         """The opening kappa tracks (m, g), mm, of jumps (m, g, 2): the normal jump (paper) or
@@ -124,10 +166,18 @@ class SecantState:
             return effective_opening(jump, mat.shear_modulus / mat.normal_modulus)
         return jump[:, :, 0]
 
-    def secant_ratio(self, kappa: np.ndarray) -> np.ndarray:
-        """r(kappa) (m, g): sigma(kappa) / (E_n kappa / L) where kappa > w0, else 1; floored."""
-        ratio = np.ones(kappa.shape)
-        cracked = np.flatnonzero(kappa > self.w0)  # few of all Gauss points: work on those only
+    def secant_ratio(
+        self, kappa: np.ndarray, base: np.ndarray | None = None, base_ratio: np.ndarray | None = None
+    ) -> np.ndarray:
+        """r(kappa) (m, g): sigma(kappa) / (E_n kappa / L) where kappa > w0, else 1; floored.
+        Given openings ``base`` (m, g) <= kappa and their ratios ``base_ratio`` (m, g), only the
+        points where kappa exceeds base are evaluated: within a step most cracks do not grow."""
+        if base is None or base_ratio is None:
+            ratio = np.ones(kappa.shape)
+            cracked = np.flatnonzero(kappa > self.w0)  # few of all Gauss points: work on those only
+        else:
+            ratio = base_ratio.copy()
+            cracked = np.flatnonzero((kappa > base) & (kappa > self.w0))
         if len(cracked):
             ratio.ravel()[cracked] = self._cracked_ratio(kappa.ravel()[cracked], cracked)
         return ratio
@@ -210,15 +260,16 @@ class SecantState:
         of the current moduli (the paper's iteration) or, while that converges fast enough
         (``needs_factor``), the last factorised one. It converges slowly where the rest of the
         specimen is much more compliant than the opening crack (a fine mesh, a long bar).
-        Anderson mixing of the openings was tried and rejected: its extrapolations jumped to
-        equilibria with more cracked layers (a bar with several cracked layers is an
-        equilibrium too). The step has converged when the out-of-balance force at the free
+        Anderson mixing was rejected: on the openings it jumped to equilibria with more cracked
+        layers, on the displacements it moved the direct-tension curve. The step has converged when the out-of-balance force at the free
         dofs, with the moduli updated from the latest openings, is below
         ``residual_tolerance`` x the force at the prescribed ones. With ``crack_limit`` > 0 the
         attempt stops after the first solve if more than that many Gauss points would start to
         crack (converged None), so that the caller can resolve the onset sequence with a
         smaller increment. The openings are ``opening(jump)`` (normal or effective, after
-        ``problem.shear_coupling``), and so are the onsets counted. At fixed moduli the state is
+        ``problem.shear_coupling``), and so are the onsets counted. An attempt that oscillates
+        relaxes its openings (``OpeningRelaxation``, factor ``options.relaxation``; never when
+        ``monotone``). At fixed moduli the state is
         linear in lambda: after each solve the constraint picks lambda (``Constraint.load_factor``)
         and the trial state is scaled to it before the openings are updated. Returns (converged,
         u, kappa, jump, iterations, lambda), jump (m, g, 2) the jumps the law sees
@@ -227,17 +278,12 @@ class SecantState:
         """
         opts = self.problem.options
         free, response = self.free, self.response
-        x = self._predict(constraint.target) if opts.predictor else self.kappa
-        ratio = self.secant_ratio(x)
-        lam = constraint.guess(self)
-        u = self.u.copy()
-        u[self.prescribed] = lam * self.load_factor_of_dof[self.prescribed]
-        u = self.model.tie(u)  # platen slaves follow their masters
-        internal = self._forces(u, ratio)
+        x, ratio, lam, u, internal = self._start(constraint)
         before = np.linalg.norm(internal[free])
         scale = np.linalg.norm(internal[self.prescribed])
         rate: float | None = None
         history = [before]
+        relaxation = OpeningRelaxation(opts.relaxation)
         self.factor_rate = None  # the reduction a fresh factor gives changes from attempt to attempt
         for k in range(1, opts.max_iterations + 1):
             refactor = self.needs_factor(rate, ratio)
@@ -257,27 +303,50 @@ class SecantState:
                 jump *= scaled / lam
                 lam = scaled
             g = np.maximum(base, self.opening(jump))
+            base_ratio = ratio if monotone else self.ratio  # the ratios of ``base``
             if k == 1 and crack_limit > 0:
                 onsets = int(np.count_nonzero((g > self.w0) & (self.kappa <= self.w0)))
                 if onsets > crack_limit:
                     return None, u, g, jump, k, lam
-            ratio = self.secant_ratio(g)
+            ratio = self.secant_ratio(g, base, base_ratio)
             internal = self._forces(u, ratio, jump)
             scale = np.linalg.norm(internal[self.prescribed])
             after = np.linalg.norm(internal[free])
             if after <= opts.residual_tolerance * scale or scale == 0.0:
                 return True, u, g, jump, k, lam
             rate = float(after / before) if before > 0 else 1.0
-            self.drift = (self.drift[0] * rate, min(self.drift[1], self.drift[0] * rate))
-            if refactor:
-                self.factor_rate = rate
+            self._record_rate(rate, refactor)
             before = after
-            x = g
+            if relaxation.observe(rate) and not monotone:
+                x = x + relaxation.omega * (g - x)  # >= base, as x and g are
+                ratio = self.secant_ratio(x, base, base_ratio)
+                internal = self._forces(u, ratio, jump)
+            else:
+                x = g
             history.append(after)
             window = 0 if monotone else opts.stagnation_window
             if window and k > window and min(history[-window:]) > 0.5 * min(history[:-window]):
                 return False, u, g, jump, k, lam  # no progress: a smaller increment does better
         return False, u, g, jump, opts.max_iterations, lam
+
+    def _start(self, constraint: Constraint) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
+        """An attempt's first trial state: openings x (m, g) (``_predict``ed, or the committed
+        ones), their ratios, lambda's guess, u (3n,) with the prescribed dofs at lambda, and the
+        internal forces (3n,) N there."""
+        x = self._predict(constraint.target) if self.problem.options.predictor else self.kappa
+        ratio = self.secant_ratio(x)
+        lam = constraint.guess(self)
+        u = self.u.copy()
+        u[self.prescribed] = lam * self.load_factor_of_dof[self.prescribed]
+        u = self.model.tie(u)  # platen slaves follow their masters
+        return x, ratio, lam, u, self._forces(u, ratio)
+
+    def _record_rate(self, rate: float, refactored: bool) -> None:
+        """Note an iteration's residual reduction for ``needs_factor``: the drift since the
+        factorisation and, after a refactorisation, the fresh factor's rate."""
+        self.drift = (self.drift[0] * rate, min(self.drift[1], self.drift[0] * rate))
+        if refactored:
+            self.factor_rate = rate
 
     def unit_solution(self) -> np.ndarray:
         """Displacements (3n,) for load factor 1 under the committed moduli (a fresh factor)."""

@@ -157,18 +157,14 @@ def facet_jumps_and_stresses(
     for k in prange(m):
         i = elements[k, 0]
         j = elements[k, 1]
-        ue = np.empty(6)
-        for a in range(3):
-            ue[a] = displacement[3 * i + a]
-            ue[3 + a] = displacement[3 * j + a]
+        # scalars, not a 6-vector: an array allocated per element tripled the serial kernel's time
+        u0, u1, u2 = displacement[3 * i], displacement[3 * i + 1], displacement[3 * i + 2]
+        u3, u4, u5 = displacement[3 * j], displacement[3 * j + 1], displacement[3 * j + 2]
         inv_l = 1.0 / length[k]
         for g in range(ng):
             bm = b_matrix[k, g]
-            wn = 0.0
-            ws = 0.0
-            for a in range(6):
-                wn += bm[0, a] * ue[a]
-                ws += bm[1, a] * ue[a]
+            wn = bm[0, 0] * u0 + bm[0, 1] * u1 + bm[0, 2] * u2 + bm[0, 3] * u3 + bm[0, 4] * u4 + bm[0, 5] * u5
+            ws = bm[1, 0] * u0 + bm[1, 1] * u1 + bm[1, 2] * u2 + bm[1, 3] * u3 + bm[1, 4] * u4 + bm[1, 5] * u5
             jump[k, g, 0] = wn
             jump[k, g, 1] = ws
             r = secant_ratio[k, g] if has_ratio else 1.0
@@ -198,8 +194,8 @@ def facet_forces(
     ng = b_matrix.shape[1]
     has_ratio = secant_ratio.shape[0] > 0
     for k in range(m):
-        i = elements[k, 0]
-        j = elements[k, 1]
+        i = 3 * elements[k, 0]
+        j = 3 * elements[k, 1]
         for g in range(ng):
             scale = weight_factor[k, g]
             if has_ratio:
@@ -207,6 +203,12 @@ def facet_forces(
             fn = scale * normal_modulus * jump[k, g, 0]
             fs = scale * shear_modulus * jump[k, g, 1]
             bm = b_matrix[k, g]
-            for a in range(3):
-                forces[3 * i + a] += bm[0, a] * fn + bm[1, a] * fs
-                forces[3 * j + a] += bm[0, 3 + a] * fn + bm[1, 3 + a] * fs
+            # unrolled; each Gauss point still adds to the nodes in turn: summing an element's
+            # points first changed the round-off enough to tip a symmetric bar's uniform weak
+            # layer into opening unevenly (tests/test_path_following.py)
+            forces[i] += bm[0, 0] * fn + bm[1, 0] * fs
+            forces[i + 1] += bm[0, 1] * fn + bm[1, 1] * fs
+            forces[i + 2] += bm[0, 2] * fn + bm[1, 2] * fs
+            forces[j] += bm[0, 3] * fn + bm[1, 3] * fs
+            forces[j + 1] += bm[0, 4] * fn + bm[1, 4] * fs
+            forces[j + 2] += bm[0, 5] * fn + bm[1, 5] * fs

@@ -146,6 +146,9 @@ class FractureMaterialParams(Params):
     solver: SolverKind = param(SolverKind.AUTO, "linear solver")
     residual_tolerance: float = param(1e-3, "secant iteration: out-of-balance force / force at the prescribed dofs")
     reuse_factor: bool = param(True, "secant iterations go on with the last factorisation while it converges fast")
+    relaxation: float = param(
+        0.5, "secant iteration: under-relaxation of the trial openings once an attempt oscillates, (0, 1]; 1: never"
+    )
     control: ControlMode = param(
         ControlMode.DISPLACEMENT,
         "displacement (secant iterations), cmod (a gauge's reading), dissipation (arc length on the dissipated "
@@ -247,7 +250,12 @@ class FractureMaterialParams(Params):
         """The secant iteration's options (``fracture.SecantOptions``) from these parameters."""
         from latticefrac.fracture.options import SecantOptions
 
-        return SecantOptions(residual_tolerance=self.residual_tolerance, reuse_factor=self.reuse_factor, **more)
+        return SecantOptions(
+            residual_tolerance=self.residual_tolerance,
+            reuse_factor=self.reuse_factor,
+            relaxation=self.relaxation,
+            **more,
+        )
 
     def material(self) -> ElasticMaterial:
         """The springs' E_n and E_s as a ``problem.ElasticMaterial``: E_n = E_s = E / (1 + nu)
