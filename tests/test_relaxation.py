@@ -31,6 +31,9 @@ def test_relaxation_starts_after_the_counted_growths_and_halves_down_to_its_floo
     assert omegas == [0.25, 0.125, 0.125, 0.125, 0.125] and secant.SMALLEST_RELAXATION * 0.5 == 0.125
     never = secant.OpeningRelaxation(1.0)
     assert not any(never.observe(10.0) for _ in range(20))
+    sparse = secant.OpeningRelaxation(0.5)  # growths too far apart to make a window's count
+    gap = -(-secant.OSCILLATION_WINDOW // (secant.OSCILLATION_COUNT - 1))
+    assert not any(sparse.observe(2.0 if k % gap == 0 else 0.5) for k in range(10 * gap))
 
 
 @pytest.mark.parametrize("value", [0.0, -0.5, 1.5, float("nan")])
@@ -41,39 +44,44 @@ def test_relaxation_outside_0_1_is_refused_by_name(value):
         resolve(PanelParams, {"relaxation": str(value)}).secant_options()
 
 
-def test_relaxed_steps_end_in_equilibrium_under_the_moduli_of_their_own_openings(monkeypatch):
-    started = []
-    observe = secant.OpeningRelaxation.observe
+def test_relaxed_attempts_end_in_equilibrium_under_the_moduli_of_their_own_openings(monkeypatch):
+    relaxing = []
+    observe, iterate = secant.OpeningRelaxation.observe, secant.SecantState.iterate
 
-    def counting(self, rate):
-        before = self.omega
+    def noting(self, rate):
         relaxed = observe(self, rate)
-        started.extend([1] if before == 1.0 and relaxed else [])
+        relaxing[-1] = relaxing[-1] or relaxed
         return relaxed
 
-    monkeypatch.setattr(secant.OpeningRelaxation, "observe", counting)
+    checked = []
+
+    def checking(state, constraint, monotone, crack_limit=0):
+        relaxing.append(False)
+        out = iterate(state, constraint, monotone, crack_limit)
+        converged, u, kappa, jump = out[:4]
+        if converged and relaxing[-1] and len(checked) < 5:  # a dense check costs 0.2 s
+            # the openings are the committed ones or the new normal jumps (coupling "paper") ...
+            np.testing.assert_array_equal(kappa, np.maximum(state.kappa, jump[:, :, 0]))
+            # ... and u is in equilibrium under their moduli (the dense reference stiffness)
+            lat, mat = state.problem.lattice, state.problem.material
+            ratio = state.secant_ratio(kappa)
+            stiffness = ref.global_stiffness_ref(
+                lat.nodes, lat.elements, lat.facets, mat.normal_modulus * ratio, mat.shear_modulus * ratio,
+                state.problem.gauss_points, lat.thickness,
+            )  # fmt: skip
+            forces = stiffness @ u
+            reaction = np.linalg.norm(forces[state.prescribed])
+            assert np.linalg.norm(forces[state.free]) <= state.problem.options.residual_tolerance * reaction * 1.000001
+            checked.append(constraint.target)
+        return out
+
+    monkeypatch.setattr(secant.OpeningRelaxation, "observe", noting)
+    monkeypatch.setattr(secant.SecantState, "iterate", checking)
     params = resolve(
         PanelParams,
-        dict(width="30", height="30", notch_depth="3", min_distance="2.5", seed="0", final_displacement="0.06",
-             steps="120", stop_fraction="0.02"),
+        dict(width="50", height="50", notch_depth="5", notch_width="2", min_distance="2.5", seed="37",
+             final_displacement="0.1", steps="500", stop_fraction="0.02"),
     )  # fmt: skip
-    problem = panel_problem(params)
-    steps, _, _ = fracture.execute(problem, "auto", keep="all")
-    assert started, "the run no longer relaxes any attempt: pick a case that does"
+    steps, _, _ = fracture.execute(panel_problem(params), "auto")
     assert all(s.converged for s in steps)
-    lat, mat = problem.lattice, problem.material
-    prescribed = np.concatenate([problem.fixed.dofs, problem.loaded_dofs])
-    free = np.setdiff1d(np.arange(lat.n_dofs), prescribed)
-    kappa = np.zeros_like(steps[0].kappa)
-    for step in steps:
-        # the openings are the committed ones or the step's own normal jumps (coupling "paper")
-        np.testing.assert_array_equal(step.kappa, np.maximum(kappa, step.jump[:, :, 0]))
-        kappa = step.kappa
-        ratio = 1.0 - step.damage
-        stiffness = ref.global_stiffness_ref(
-            lat.nodes, lat.elements, lat.facets, mat.normal_modulus * ratio, mat.shear_modulus * ratio,
-            problem.gauss_points, lat.thickness,
-        )  # fmt: skip
-        forces = stiffness @ step.displacement
-        reaction = np.linalg.norm(forces[prescribed])
-        assert np.linalg.norm(forces[free]) <= problem.options.residual_tolerance * reaction * (1 + 1e-6)
+    assert checked, "no attempt of this run relaxes and converges any more: pick a seed that does"

@@ -52,10 +52,15 @@ OSCILLATION_GROWTH = 1.2
 """An iteration whose residual grows by more than this factor counts towards an oscillation
 (``OpeningRelaxation``); smaller growths are a stale factor's, which ``TOLERATED_GROWTH`` handles."""
 OSCILLATION_COUNT = 5
-"""Growths beyond ``OSCILLATION_GROWTH`` in one attempt after which its openings are relaxed. With
-2 the notched regression scene (tests/regression, min_distance 4) took 1010 secant iterations
-instead of 605 (its peak 0.07 % higher) and the 100 mm direct-tension run 2508 instead of 2483; with
-5, 642 (the same peak) and 2483."""
+OSCILLATION_WINDOW = 10
+"""An attempt relaxes its openings once ``OSCILLATION_COUNT`` of its last ``OSCILLATION_WINDOW``
+iterations grew the residual beyond ``OSCILLATION_GROWTH``. Counting 2 growths anywhere in the
+attempt, the notched regression scene (tests/regression, min_distance 4) took 1010 secant
+iterations instead of 605 (its peak 0.07 % higher) and the 100 mm direct-tension run 2508 instead
+of 2483; 5 anywhere, 642 and 2483, but the tight references of benchmarks/bench_reference.py
+relaxed in their long attempts (1e-6 in 100 steps: 22377 iterations instead of 7515). 5 in 10,
+the default, leaves all of these as without relaxation and the peaks of the 50 random panels of
+benchmarks/stress/realisations.py unchanged."""
 SMALLEST_RELAXATION = 0.25
 """Each further growth halves the relaxation factor down to this share of ``SecantOptions.relaxation``."""
 
@@ -64,28 +69,31 @@ class OpeningRelaxation:
     """Under-relaxation of the trial openings of one attempt: the next moduli come from
     x + omega (G(x) - x) instead of G(x), x the openings the last moduli came from. It starts
     (omega < 1) once the residual has grown by more than ``OSCILLATION_GROWTH`` in
-    ``OSCILLATION_COUNT`` iterations (facets opening and closing in turn, which the plain
-    iteration repeats without end), at ``factor``; each further such growth halves omega, down
+    ``OSCILLATION_COUNT`` of the last ``OSCILLATION_WINDOW`` iterations (facets opening and
+    closing in turn, which the plain iteration repeats without end), at ``factor``; each further such growth halves omega, down
     to ``SMALLEST_RELAXATION`` x factor. Its fixed points are the plain iteration's: a converged
     state is an equilibrium under the moduli of its own openings, no damage is added (the
     convergence test is made on G(x), before relaxing). On the 50 random panels of
-    benchmarks/stress/realisations.py (factor 0.5 against none): 96966 against 215785 secant
-    iterations, 13709 against 49483 factorisations, 33 against 90 monotone-rescued steps; seed 9
-    17828 against 93080 iterations, seed 37 2783 against 45244; peaks within 0.14 %."""
+    benchmarks/stress/realisations.py (factor 0.5 against none): 95222 against 215785 secant
+    iterations, 13584 against 49483 factorisations, 29 against 90 monotone-rescued steps; seed 9
+    15494 against 93080 iterations, seed 37 2996 against 45244; every peak the same."""
 
     def __init__(self, factor: float) -> None:
         self.factor = factor
         self.omega = 1.0
-        self.growths = 0
+        self.iterations = 0  # observed
+        self.growths: list[int] = []  # the observed iterations of the window that grew the residual
 
     def observe(self, rate: float) -> bool:
         """Count an iteration's residual reduction ``rate`` (after / before); whether the next
         moduli are to come from relaxed openings."""
+        self.iterations += 1
         if rate > OSCILLATION_GROWTH and self.factor < 1.0:
-            self.growths += 1
+            start = self.iterations - OSCILLATION_WINDOW
+            self.growths = [k for k in self.growths if k > start] + [self.iterations]
             if self.omega < 1.0:
                 self.omega = max(0.5 * self.omega, SMALLEST_RELAXATION * self.factor)
-            elif self.growths >= OSCILLATION_COUNT:
+            elif len(self.growths) >= OSCILLATION_COUNT:
                 self.omega = self.factor
         return self.omega < 1.0
 
