@@ -4,7 +4,7 @@
         [--deck default|matched|both] [--rtolf 1e-3] [--matched-rtolf 1.4e-4] [--matched-manrmsteps 5]
         [--maxiter 1000] [--controls displacement,dissipation[,events][,C@TOL]] [--reference-tolerance 0] [--band PATH]
         [--no-fracture] [--fracture-param KEY=VALUE ...] [--wait-idle SECONDS] [--keep DIR]
-        [--json PATH] [--no-readme]
+        [--json PATH] [--no-readme] [--from-json PATH]
 
 On a busy 2-core machine (load average 5) the elastic part takes about 1 minute (OOFEM's 0.5 mm
 solve most of it); each fracture repeat about 4 minutes for OOFEM's default deck, 11 for the
@@ -799,25 +799,35 @@ def bench_fracture(
         rec["reference"] = {"residual_tolerance": reference_tolerance, **REFERENCE_OPTIONS, **ours_summary([ref])}
         rec["reference"]["targets"] = len(problem.targets)
         rec["reference_curve"] = {k: ref[k] for k in ("imposed", "load", "converged")}
-    band = stored_band(band_path, rec["params"])
-    if band is not None:
-        rec["band"] = {"source": str(band_path), **band[1]}
     rec["oofem"], rec["ours"], rec["agreement"] = {}, {}, {}
     for name, runs in rec["oofem_runs"].items():
         ok = [x for x in runs if "error" not in x]
         if ok:
             rec["oofem"][name] = oofem_summary(ok, maxiter, *decks[name])
-            if band is not None:
-                rec["oofem"][name]["against_band"] = band_measure(band[0], oofem_curve(ok[-1]))
             if "displacement" in controls:
                 rec["agreement"][name] = compare_curves(rec["ours_runs"]["displacement"][-1], ok[-1])
     for control, runs in rec["ours_runs"].items():
         rec["ours"][control] = ours_summary(runs)
         if ref is not None:
             rec["ours"][control]["against_reference"] = against_reference(runs[-1], ref)
-        if band is not None:
-            rec["ours"][control]["against_band"] = band_measure(band[0], runs[-1])
+    measure_against_band(rec, band_path)
     return rec
+
+
+def measure_against_band(rec: dict[str, Any], band_path: Path | None) -> None:
+    """Every curve of the fracture record ``rec`` (its summaries ``oofem`` and ``ours`` made)
+    against the band of refined references stored at ``band_path``, when it holds this scene:
+    ``rec["band"]`` and each summary's ``against_band``."""
+    band = stored_band(band_path, rec["params"])
+    rec.pop("band", None)
+    if band is None:
+        return
+    rec["band"] = {"source": str(band_path), **band[1]}
+    for name, q in rec["oofem"].items():
+        ok = [x for x in rec["oofem_runs"][name] if "error" not in x]
+        q["against_band"] = band_measure(band[0], oofem_curve(ok[-1]))
+    for control, o in rec["ours"].items():
+        o["against_band"] = band_measure(band[0], rec["ours_runs"][control][-1])
 
 
 def stored_band(path: Path | None, params: dict[str, Any]) -> tuple[Any, dict[str, Any]] | None:
@@ -1154,10 +1164,26 @@ def main() -> None:
     p.add_argument("--keep", metavar="DIR", help="write decks and logs here and keep them")
     p.add_argument("--json", metavar="PATH", help="also write the full result as JSON")
     p.add_argument("--no-readme", action="store_true", help="do not refresh benchmarks/README.md")
+    p.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="PATH",
+        help="run nothing: rewrite the section from a stored --json result, its curves measured again against --band",
+    )
     p.add_argument("--child-oofem-fracture", nargs=3, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.child_oofem_fracture:
         oofem_fracture_child(*a.child_oofem_fracture)
+        return
+    if a.from_json:
+        stored = json.loads(a.from_json.read_text())
+        if "fracture" in stored:
+            measure_against_band(stored["fracture"], Path(a.band) if a.band else None)
+        section = tables(stored, stored.get("command", ".venv/bin/python benchmarks/bench_oofem.py"))
+        print(section)
+        write_json(a.from_json, stored)
+        if not a.no_readme:
+            write_readme(section)
         return
 
     shown, skip = [], False
@@ -1206,6 +1232,7 @@ def main() -> None:
                     workdir,
                     Path(a.band) if a.band else None,
                 )
+    result["command"] = command
     section = tables(result, command)
     print(section)
     if a.json:

@@ -211,3 +211,34 @@ def test_bench_oofem_control_specs_take_a_tolerance_and_refuse_bad_ones():
             bo.control_spec(bad)
     with pytest.raises(ValueError):
         bo.control_spec("displacement@x")
+
+
+def test_bench_oofem_measures_stored_runs_again_against_a_band_file(tmp_path):
+    import bench_oofem as bo
+
+    a = br.parse_args(["--references", "1e-4@4,1e-5@5", "--tolerances", "1e-3"])
+    runs = {"1e-4@4": fake_run(A["imposed"], A["load"]), "1e-5@5": fake_run(B["imposed"], B["load"])}
+    runs["fixed 1e-6@2"] = fake_run([2.0, 4.0], [60.0, 20.0])
+    runs["displacement"] = fake_run([1.0, 2.0, 3.0, 4.0], [100.0, 80.0, 50.0, 30.0])
+    runs["dissipation"] = fake_run([1.0, 1.8, 2.9], [95.0, 85.0, 45.0])
+    stored = br.assemble(runs, br.run_specs(a, 2, 1e-3), {})
+    params = {"width": 100.0, "steps": 2}
+    stored |= {"params": params, "machine": {"commit": "c"}}
+    path = tmp_path / "reference.json"
+    path.write_text(json.dumps(stored))
+    # an OOFEM run's curve starts with its t = 0 step, which oofem_curve drops
+    peer = {"imposed": [0.0, 1.0, 2.0], "load": [0.0, 90.0, 85.0], "converged": [True] * 3}
+    rec = {
+        "params": params,
+        "oofem_runs": {"default": [peer]},
+        "ours_runs": {"displacement@3e-3": [fake_run([1.0, 2.0, 3.0], [100.0, 60.0, 50.0])]},
+        "oofem": {"default": {}},
+        "ours": {"displacement@3e-3": {}},
+    }
+    bo.measure_against_band(rec, path)
+    assert rec["band"]["source"] == str(path) and rec["band"]["commit"] == "c"
+    assert rec["oofem"]["default"]["against_band"]["outside_band_over_peak"] == pytest.approx(0.05)
+    ours = rec["ours"]["displacement@3e-3"]["against_band"]
+    assert ours["side"] == "below" and ours["outside_band_over_peak"] == pytest.approx(0.20)  # 60 against 80
+    bo.measure_against_band(rec, tmp_path / "none.json")  # no band file: no measure left from before
+    assert "band" not in rec
