@@ -70,8 +70,8 @@ class OpeningRelaxation:
     x + omega (G(x) - x) instead of G(x), x the openings the last moduli came from. It starts
     (omega < 1) once the residual has grown by more than ``OSCILLATION_GROWTH`` in
     ``OSCILLATION_COUNT`` of the last ``OSCILLATION_WINDOW`` iterations (facets opening and
-    closing in turn, which the plain iteration repeats without end), at ``factor``; each further such growth halves omega, down
-    to ``SMALLEST_RELAXATION`` x factor. Its fixed points are the plain iteration's: a converged
+    closing in turn, which the plain iteration repeats without end), at ``factor``; each further
+    such growth halves omega, down to ``SMALLEST_RELAXATION`` x factor. Its fixed points are the plain iteration's: a converged
     state is an equilibrium under the moduli of its own openings, no damage is added (the
     convergence test is made on G(x), before relaxing). On the 50 random panels of
     benchmarks/stress/realisations.py (factor 0.5 against none): 95222 against 215785 secant
@@ -262,27 +262,26 @@ class SecantState:
         """Secant iterations under ``constraint`` (eq. 23): an imposed displacement, or a gauge
         reading or a dissipated energy that sets the load factor lambda (``fracture.control``).
 
-        The iteration is a fixed point kappa = G(kappa): moduli from the openings kappa, solve,
-        new openings G. Each iteration corrects the displacements by P^-1 r, with r the
-        out-of-balance force at the free dofs under the current moduli and P the secant matrix
-        of the current moduli (the paper's iteration) or, while that converges fast enough
-        (``needs_factor``), the last factorised one. It converges slowly where the rest of the
-        specimen is much more compliant than the opening crack (a fine mesh, a long bar).
-        Anderson mixing was rejected: on the openings it jumped to equilibria with more cracked
-        layers, on the displacements it moved the direct-tension curve. The step has converged when the out-of-balance force at the free
-        dofs, with the moduli updated from the latest openings, is below
-        ``residual_tolerance`` x the force at the prescribed ones. With ``crack_limit`` > 0 the
-        attempt stops after the first solve if more than that many Gauss points would start to
-        crack (converged None), so that the caller can resolve the onset sequence with a
-        smaller increment. The openings are ``opening(jump)`` (normal or effective, after
-        ``problem.shear_coupling``), and so are the onsets counted. An attempt that oscillates
-        relaxes its openings (``OpeningRelaxation``, factor ``options.relaxation``; never when
-        ``monotone``). At fixed moduli the state is
-        linear in lambda: after each solve the constraint picks lambda (``Constraint.load_factor``)
-        and the trial state is scaled to it before the openings are updated. Returns (converged,
-        u, kappa, jump, iterations, lambda), jump (m, g, 2) the jumps the law sees
-        (``response.law_jumps``). The matrices are refilled only to be factorised (or, for a
-        response that is not ``matrix_free``, which reads them in ``correct``, at every force).
+        The iteration is a fixed point kappa = G(kappa): moduli from the openings kappa, solve, new
+        openings G. Each iteration corrects the displacements by P^-1 r, with r the out-of-balance
+        force at the free dofs under the current moduli and P the secant matrix of the current
+        moduli (the paper's iteration) or, while that converges fast enough (``needs_factor``), the
+        last factorised one. It converges slowly where the rest of the specimen is much more
+        compliant than the opening crack (a fine mesh, a long bar). Anderson mixing was rejected: on
+        the openings it jumped to equilibria with more cracked layers, on the displacements it moved
+        the direct-tension curve. The step has converged when the out-of-balance force at the free
+        dofs, with the moduli updated from the latest openings, is below ``residual_tolerance`` x
+        the force at the prescribed ones. With ``crack_limit`` > 0 the attempt stops after the first
+        solve if more than that many Gauss points would start to crack (converged None), so that the
+        caller can resolve the onset sequence with a smaller increment. The openings are
+        ``opening(jump)`` (normal or effective, after ``problem.shear_coupling``), and so are the
+        onsets counted. An attempt that oscillates relaxes its openings (``OpeningRelaxation``,
+        factor ``options.relaxation``; never when ``monotone``). At fixed moduli the state is linear
+        in lambda: after each solve the constraint picks lambda (``Constraint.load_factor``) and the
+        trial state is scaled to it before the openings are updated. Returns (converged, u, kappa,
+        jump, iterations, lambda), jump (m, g, 2) the jumps the law sees (``response.law_jumps``).
+        The matrices are refilled only to be factorised (or, for a response that is not
+        ``matrix_free``, which reads them in ``correct``, at every force).
         """
         opts = self.problem.options
         free, response = self.free, self.response
