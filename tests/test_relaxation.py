@@ -19,21 +19,36 @@ from latticefrac.scenes.params import PanelParams
 
 
 def test_relaxation_starts_after_the_counted_growths_and_halves_down_to_its_floor():
+    rng = np.random.default_rng(0)
+
+    def moving():  # trial openings that never come back: only growths count
+        return rng.random(50)
+
     relaxation = secant.OpeningRelaxation(0.5)
     small = secant.OSCILLATION_GROWTH * 0.99  # a stale factor's growth: not counted
     for _ in range(10):
-        assert not relaxation.observe(small)
+        assert not relaxation.observe(small, moving())
     for _ in range(secant.OSCILLATION_COUNT - 1):
-        assert not relaxation.observe(0.5) and not relaxation.observe(2.0)
-    assert relaxation.observe(2.0) and relaxation.omega == 0.5
-    assert relaxation.observe(0.5) and relaxation.omega == 0.5  # a falling residual keeps it
-    omegas = [relaxation.omega for _ in range(5) if relaxation.observe(2.0)]
+        assert not relaxation.observe(0.5, moving()) and not relaxation.observe(2.0, moving())
+    assert relaxation.observe(2.0, moving()) and relaxation.omega == 0.5
+    assert relaxation.observe(0.5, moving()) and relaxation.omega == 0.5  # a falling residual keeps it
+    omegas = [relaxation.omega for _ in range(5) if relaxation.observe(2.0, moving())]
     assert omegas == [0.25, 0.125, 0.125, 0.125, 0.125] and secant.SMALLEST_RELAXATION * 0.5 == 0.125
     never = secant.OpeningRelaxation(1.0)
-    assert not any(never.observe(10.0) for _ in range(20))
+    assert not any(never.observe(10.0, moving()) for _ in range(20))
     sparse = secant.OpeningRelaxation(0.5)  # growths too far apart to make a window's count
     gap = -(-secant.OSCILLATION_WINDOW // (secant.OSCILLATION_COUNT - 1))
-    assert not any(sparse.observe(2.0 if k % gap == 0 else 0.5) for k in range(10 * gap))
+    assert not any(sparse.observe(2.0 if k % gap == 0 else 0.5, moving()) for k in range(10 * gap))
+
+
+def test_a_two_cycle_of_the_openings_counts_like_a_growth():
+    a, b = np.zeros(40), np.linspace(0.0, 1.0, 40)
+    cycle = secant.OpeningRelaxation(0.5)  # a, b, a, b, ... at a flat residual
+    started = [cycle.observe(1.0, (a, b)[k % 2]) for k in range(2 + secant.OSCILLATION_COUNT)]
+    assert started == [False] * (1 + secant.OSCILLATION_COUNT) + [True]
+    spiral = secant.OpeningRelaxation(0.5)  # an oscillation that contracts by half is no cycle
+    trials = [(a + b) / 2 + (b - a) * (-0.5) ** k for k in range(12)]
+    assert not any(spiral.observe(1.0, t) for t in trials)
 
 
 @pytest.mark.parametrize("value", [0.0, -0.5, 1.5, float("nan")])
@@ -48,8 +63,8 @@ def test_relaxed_attempts_end_in_equilibrium_under_the_moduli_of_their_own_openi
     relaxing = []
     observe, iterate = secant.OpeningRelaxation.observe, secant.SecantState.iterate
 
-    def noting(self, rate):
-        relaxed = observe(self, rate)
+    def noting(self, rate, trial):
+        relaxed = observe(self, rate, trial)
         relaxing[-1] = relaxing[-1] or relaxed
         return relaxed
 

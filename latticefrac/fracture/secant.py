@@ -61,6 +61,14 @@ of 2483; 5 anywhere, 642 and 2483, but the tight references of benchmarks/bench_
 relaxed in their long attempts (1e-6 in 100 steps: 22377 iterations instead of 7515). 5 in 10,
 the default, leaves all of these as without relaxation and the peaks of the 50 random panels of
 benchmarks/stress/realisations.py unchanged."""
+CYCLE_SHARE = 0.3
+"""An iteration whose trial openings come back to within this share of their last change of the
+openings two iterations before counts like a growth: a two-cycle, whose residual need not grow (in
+the last ligament of the random panels it stayed flat at 1-4e-3 for 50 iterations, and every cut
+of the step did the same until the monotone rescue). Counting them took the 50 random panels of
+benchmarks/stress/realisations.py from 95222 to 70953 secant iterations and from 29 to 9
+monotone-rescued steps (0.1: 9, 0.5: 9), the regression scenes and the direct-tension runs
+unchanged."""
 SMALLEST_RELAXATION = 0.25
 """Each further growth halves the relaxation factor down to this share of ``SecantOptions.relaxation``."""
 
@@ -68,10 +76,11 @@ SMALLEST_RELAXATION = 0.25
 class OpeningRelaxation:
     """Under-relaxation of the trial openings of one attempt: the next moduli come from
     x + omega (G(x) - x) instead of G(x), x the openings the last moduli came from. It starts
-    (omega < 1) once the residual has grown by more than ``OSCILLATION_GROWTH`` in
+    (omega < 1) once the residual has grown by more than ``OSCILLATION_GROWTH``, or the trial
+    openings have come back to those of two iterations before (``CYCLE_SHARE``), in
     ``OSCILLATION_COUNT`` of the last ``OSCILLATION_WINDOW`` iterations (facets opening and
     closing in turn, which the plain iteration repeats without end), at ``factor``; each further
-    such growth halves omega, down to ``SMALLEST_RELAXATION`` x factor. Its fixed points are the plain iteration's: a converged
+    such iteration halves omega, down to ``SMALLEST_RELAXATION`` x factor. Its fixed points are the plain iteration's: a converged
     state is an equilibrium under the moduli of its own openings, no damage is added (the
     convergence test is made on G(x), before relaxing). On the 50 random panels of
     benchmarks/stress/realisations.py (factor 0.5 against none): 95222 against 215785 secant
@@ -83,12 +92,21 @@ class OpeningRelaxation:
         self.omega = 1.0
         self.iterations = 0  # observed
         self.growths: list[int] = []  # the observed iterations of the window that grew the residual
+        self.trials: tuple[np.ndarray | None, np.ndarray | None] = (None, None)  # the last two observed
 
-    def observe(self, rate: float) -> bool:
-        """Count an iteration's residual reduction ``rate`` (after / before); whether the next
-        moduli are to come from relaxed openings."""
+    def observe(self, rate: float, trial: np.ndarray) -> bool:
+        """Count an iteration: its residual reduction ``rate`` (after / before) and its trial
+        openings ``trial`` (m, g); whether the next moduli are to come from relaxed openings."""
         self.iterations += 1
-        if rate > OSCILLATION_GROWTH and self.factor < 1.0:
+        if self.factor >= 1.0:
+            return False
+        before, last = self.trials
+        self.trials = (last, trial)
+        cycled = False
+        if before is not None and last is not None:
+            change = float(np.linalg.norm(trial - last))
+            cycled = change > 0 and float(np.linalg.norm(trial - before)) < CYCLE_SHARE * change
+        if rate > OSCILLATION_GROWTH or cycled:
             start = self.iterations - OSCILLATION_WINDOW
             self.growths = [k for k in self.growths if k > start] + [self.iterations]
             if self.omega < 1.0:
@@ -324,7 +342,7 @@ class SecantState:
             rate = float(after / before) if before > 0 else 1.0
             self._record_rate(rate, refactor)
             before = after
-            if relaxation.observe(rate) and not monotone:
+            if relaxation.observe(rate, g) and not monotone:
                 x = x + relaxation.omega * (g - x)  # >= base, as x and g are
                 ratio = self.secant_ratio(x, base, base_ratio)
                 internal = self._forces(u, ratio, jump)
