@@ -49,8 +49,8 @@ class SecantOptions:
     relaxation: the factor omega (0 < omega <= 1; 1: never) by which an attempt whose residual
     keeps jumping up relaxes its trial openings, x + omega (G(x) - x) (``secant.OpeningRelaxation``:
     the same equilibria, reached where the plain iteration oscillates). On the 50 random panels
-    of benchmarks/stress/realisations.py 0.5 cut the secant iterations from 215785 to 95222 and
-    the monotone-rescued steps from 90 to 29, every peak the same.
+    of benchmarks/stress/realisations.py 0.5 cut the secant iterations from 215785 to 70899 and
+    the monotone-rescued steps from 90 to 9, every peak the same.
     predictor: the first iterate of a step extrapolates the openings of the cracks already open
     from the last two committed steps (the first secant stiffness is then close to the
     converged one).

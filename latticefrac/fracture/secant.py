@@ -66,9 +66,9 @@ CYCLE_SHARE = 0.3
 openings two iterations before counts like a growth: a two-cycle, whose residual need not grow (in
 the last ligament of the random panels it stayed flat at 1-4e-3 for 50 iterations, and every cut
 of the step did the same until the monotone rescue). Counting them took the 50 random panels of
-benchmarks/stress/realisations.py from 95222 to 70953 secant iterations and from 29 to 9
-monotone-rescued steps (0.1: 9, 0.5: 9), the regression scenes and the direct-tension runs
-unchanged."""
+benchmarks/stress/realisations.py from 95222 to 70899 secant iterations and from 29 to 9
+monotone-rescued steps (a first version at 0.5: 71168 and 9), the regression scenes and the
+direct-tension runs unchanged."""
 SMALLEST_RELAXATION = 0.25
 """Each further growth halves the relaxation factor down to this share of ``SecantOptions.relaxation``."""
 
@@ -83,9 +83,9 @@ class OpeningRelaxation:
     such iteration halves omega, down to ``SMALLEST_RELAXATION`` x factor. Its fixed points are the plain iteration's: a converged
     state is an equilibrium under the moduli of its own openings, no damage is added (the
     convergence test is made on G(x), before relaxing). On the 50 random panels of
-    benchmarks/stress/realisations.py (factor 0.5 against none): 95222 against 215785 secant
-    iterations, 13584 against 49483 factorisations, 29 against 90 monotone-rescued steps; seed 9
-    15494 against 93080 iterations, seed 37 2996 against 45244; every peak the same."""
+    benchmarks/stress/realisations.py (factor 0.5 against none): 70899 against 215785 secant
+    iterations, 10699 against 49483 factorisations, 9 against 90 monotone-rescued steps; seed 9
+    2959 against 93080 iterations, seed 37 2996 against 45244; every peak the same."""
 
     def __init__(self, factor: float) -> None:
         self.factor = factor
