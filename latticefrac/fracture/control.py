@@ -34,6 +34,7 @@ from latticefrac.errors import InputError, LatticeFracError
 from latticefrac.gauges import AttachedGauges
 
 if TYPE_CHECKING:
+    from latticefrac.fracture.problem import FractureProblem
     from latticefrac.fracture.secant import SecantState
 
 ROOT_TOLERANCE = 1e-12
@@ -179,6 +180,30 @@ def _base_dissipation(state: SecantState, base: np.ndarray) -> np.ndarray:
     values = state.area.ravel() * law.dissipated(base.ravel(), state.w0.ravel(), state.strength.ravel(), toughness)
     state.base_dissipation = (base, values)
     return values
+
+
+TARGET_ITERATIONS = 20
+"""Secant iterations per substep that a dissipation increment adapts to (it shrinks when substeps
+need more, and grows back, up to its largest value, when they need fewer)."""
+FIRST_FRACTION = 1 / 16
+"""The first dissipation step takes this fraction of the increment; easy steps double it back."""
+
+
+def default_increment(problem: FractureProblem) -> float:
+    """G_f t b / n (N mm): a crack across the specimen's narrower side b (its bounding box), t
+    the thickness, opened in about as many steps n as ``problem.targets`` has."""
+    lat = problem.lattice
+    extent = lat.nodes.max(axis=0) - lat.nodes.min(axis=0)
+    return problem.law.fracture_energy * lat.thickness * float(extent.min()) / len(problem.targets)
+
+
+def adapted_increment(size: float, iterations: int, substeps: int, largest: float) -> float:
+    """The next dissipation increment (N mm) after a step of ``substeps`` converged substeps and
+    ``iterations`` secant iterations at increment ``size``: aimed at ``TARGET_ITERATIONS`` per
+    substep (at most halved or doubled), at most ``largest``."""
+    per_substep = iterations / max(substeps, 1)
+    growth = float(np.clip(np.sqrt(TARGET_ITERATIONS / max(per_substep, 1.0)), 0.5, 2.0))
+    return min(largest, size / max(substeps, 1) * growth)
 
 
 def gauge_index(gauges: AttachedGauges, name: str | None) -> int:

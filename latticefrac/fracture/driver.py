@@ -17,6 +17,7 @@ import numpy as np
 
 from latticefrac.errors import InputError, LatticeFracError
 from latticefrac.fracture import control
+from latticefrac.fracture.bridge import bridge
 from latticefrac.fracture.problem import (
     ElementSizeWarning,
     FractureProblem,
@@ -102,6 +103,14 @@ def advance(
                 onset_cuts += 1
                 level += 1
                 continue
+            bridging = opts.bridge and controlled is control.IMPOSED_DISPLACEMENT and nxt > state.lam
+            if not ok and not opts.monotone and level == opts.max_cuts and bridging:
+                bridged = bridge(state, nxt)  # the path may drop or turn back before nxt
+                iterations += bridged.iterations
+                substeps += bridged.substeps
+                if bridged.reached:
+                    failed = None
+                    continue
             if not ok and not opts.monotone and level == opts.max_cuts:
                 # the last resort: damage growing monotonically within the step converges
                 # where the plain iteration oscillates (it may crack a little too much)

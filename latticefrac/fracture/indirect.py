@@ -23,11 +23,6 @@ from latticefrac.fracture.problem import ElementSizeWarning, FractureProblem, St
 from latticefrac.fracture.secant import SecantState
 from latticefrac.gauges import AttachedGauges, attach
 
-TARGET_ITERATIONS = 20
-"""Secant iterations per substep that the dissipation increment adapts to (it shrinks when steps
-need more, and grows back, up to its initial value, when they need fewer)."""
-FIRST_FRACTION = 1 / 16
-"""The first dissipation step takes this fraction of the increment; easy steps double it back."""
 STEPS_PER_TARGET = 10
 """A dissipation-controlled run takes at most this many steps per target of the problem, by default."""
 GAUGE_RESPONSE = 1e-9
@@ -132,14 +127,6 @@ def run_cmod(
     return _path(state, gauges, control.gauge_reading(gauges, index), targets.tolist())
 
 
-def default_increment(problem: FractureProblem) -> float:
-    """G_f t b / n (N mm): a crack across the specimen's narrower side b (its bounding box), t
-    the thickness, opened in about as many steps n as ``problem.targets`` has."""
-    lat = problem.lattice
-    extent = lat.nodes.max(axis=0) - lat.nodes.min(axis=0)
-    return problem.law.fracture_energy * lat.thickness * float(extent.min()) / len(problem.targets)
-
-
 def run_dissipation(
     problem: FractureProblem,
     solver: str = "auto",
@@ -153,8 +140,8 @@ def run_dissipation(
     Elastic phase: the imposed displacements of ``problem.targets`` below the first crack's
     load factor, then one step to just short of it (``onset_load_factor``). Then every step
     prescribes the law's dissipated energy to grow by an increment (N mm; None:
-    ``default_increment``), which adapts: it starts at ``FIRST_FRACTION`` of it; a step that
-    needs more than ``TARGET_ITERATIONS`` secant iterations per substep, or is cut, makes the
+    ``control.default_increment``), which adapts: it starts at ``control.FIRST_FRACTION`` of it; a step that
+    needs more than ``control.TARGET_ITERATIONS`` secant iterations per substep, or is cut, makes the
     next one smaller, and easy steps let it grow (at most twofold a step) up to ``increment``. ``StepResult.control_value`` is the imposed displacement in
     the elastic phase and the law's dissipated energy after it.
 
@@ -172,7 +159,9 @@ def run_dissipation(
     )
     step_budget = STEPS_PER_TARGET * len(targets) if max_steps is None else _positive_int("max_steps", max_steps)
     first = (
-        default_increment(problem) if increment is None else _finite("dissipation_increment", increment, "N mm", True)
+        control.default_increment(problem)
+        if increment is None
+        else _finite("dissipation_increment", increment, "N mm", True)
     )
     state = _state(problem, solver, solver_options)
     return _dissipation_path(state, first, step_budget, limit)
@@ -196,12 +185,10 @@ def _dissipation_path(state: SecantState, first: float, step_budget: int, limit:
         return  # the run stays elastic
     state.previous = None  # the predictor extrapolates in the new control quantity
     state.control_value = state.law_dissipation
-    size = [first * FIRST_FRACTION]  # cracking starts gently: the curve turns sharply there
+    size = [first * control.FIRST_FRACTION]  # cracking starts gently: the curve turns sharply there
 
     def adapt(outcome: StepOutcome) -> None:
-        per_substep = outcome.iterations / max(outcome.substeps, 1)
-        growth = float(np.clip(np.sqrt(TARGET_ITERATIONS / max(per_substep, 1.0)), 0.5, 2.0))
-        size[0] = min(first, size[0] / max(outcome.substeps, 1) * growth)
+        size[0] = control.adapted_increment(size[0], outcome.iterations, outcome.substeps, first)
 
     def dissipation_targets() -> Iterator[float]:
         for _ in range(step_budget - step):

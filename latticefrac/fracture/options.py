@@ -51,6 +51,10 @@ class SecantOptions:
     the same equilibria, reached where the plain iteration oscillates). On the 50 random panels
     of benchmarks/stress/realisations.py 0.5 cut the secant iterations from 215785 to 70899 and
     the monotone-rescued steps from 90 to 9, every peak the same.
+    bridge: a substep that does not converge at the finest cut follows the equilibrium path under
+    dissipation control until the imposed displacement passes its target (``fracture.bridge``)
+    before the monotone rescue is tried; only under displacement control, never when
+    ``monotone``. On the 50 random panels it replaced all 9 monotone-rescued steps.
     predictor: the first iterate of a step extrapolates the openings of the cracks already open
     from the last two committed steps (the first secant stiffness is then close to the
     converged one).
@@ -69,6 +73,7 @@ class SecantOptions:
     refactor_cost: float = 32.0
     stagnation_window: int = 50
     relaxation: float = 0.5
+    bridge: bool = True
 
     def __post_init__(self):
         for name in ("residual_tolerance", "residual_ratio"):
@@ -80,6 +85,8 @@ class SecantOptions:
         for name in ("max_cuts", "max_new_cracks", "max_onset_cuts", "stagnation_window"):
             if getattr(self, name) < 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not isinstance(self.bridge, (bool, np.bool_)):
+            raise InputError(f"bridge must be True or False, got {self.bridge!r}")
         if not (0 < self.relaxation <= 1):
             raise InputError(f"relaxation must lie in (0, 1], got {self.relaxation!r}")
         if not (self.refactor_cost >= 0 and np.isfinite(self.refactor_cost)):

@@ -183,6 +183,7 @@ class SecantState:
         self.stale_iterations = 0  # iterations since the last factorisation
         self.drift = (1.0, 1.0)  # residual since the last factorisation over the one there: now, smallest
         self.floor_cache: dict[str, Any] = {}  # ``problem.floor_state``'s count of detached particles
+        self.bridge_increment: float | None = None  # the last dissipation increment of ``fracture.bridge``, N mm
 
     def opening(self, jump: np.ndarray) -> np.ndarray:
         """The opening kappa tracks (m, g), mm, of jumps (m, g, 2): the normal jump (paper) or
