@@ -50,7 +50,7 @@ class SecantOptions:
     keeps jumping up relaxes its trial openings, x + omega (G(x) - x) (``secant.OpeningRelaxation``:
     the same equilibria, reached where the plain iteration oscillates). On the 50 random panels
     of benchmarks/stress/realisations.py 0.5 cut the secant iterations from 215785 to 70899 and
-    the monotone-rescued steps from 90 to 9, every peak the same.
+    the monotone-rescued steps from 90 to 9 (before ``bridge``), every peak the same.
     bridge: a substep that does not converge at the finest cut follows the equilibrium path under
     dissipation control until the imposed displacement passes its target (``fracture.bridge``)
     before the monotone rescue is tried; only under displacement control, never when

@@ -83,9 +83,10 @@ class OpeningRelaxation:
     such iteration halves omega, down to ``SMALLEST_RELAXATION`` x factor. Its fixed points are the plain iteration's: a converged
     state is an equilibrium under the moduli of its own openings, no damage is added (the
     convergence test is made on G(x), before relaxing). On the 50 random panels of
-    benchmarks/stress/realisations.py (factor 0.5 against none): 70899 against 215785 secant
-    iterations, 10699 against 49483 factorisations, 9 against 90 monotone-rescued steps; seed 9
-    2959 against 93080 iterations, seed 37 2996 against 45244; every peak the same."""
+    benchmarks/stress/realisations.py (factor 0.5 against none, both before ``fracture.bridge``):
+    70899 against 215785 secant iterations, 10699 against 49483 factorisations, 9 against 90
+    monotone-rescued steps; seed 9 2959 against 93080 iterations, seed 37 2996 against 45244;
+    every peak the same."""
 
     def __init__(self, factor: float) -> None:
         self.factor = factor
