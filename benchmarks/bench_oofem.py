@@ -263,6 +263,11 @@ def warm_up() -> dict[str, float]:
         warnings.simplefilter("ignore")
         list(fracture.run(F.panel_problem(p), solver="cholmod"))
     out["fracture.run cholmod"] = time.perf_counter() - t0
+    from latticefrac.warmup import warmup
+
+    # the parallel kernel variants too, which the tiny problems above do not reach: without them
+    # the first direct-tension run loaded them and took 0.2-1 s longer than the next two
+    out["latticefrac.warmup (every kernel, both variants)"] = warmup()
     return out
 
 
