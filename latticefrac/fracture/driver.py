@@ -103,15 +103,14 @@ def advance(
                 onset_cuts += 1
                 level += 1
                 continue
-            bridging = opts.bridge and controlled is control.IMPOSED_DISPLACEMENT and nxt > state.lam
-            if not ok and not opts.monotone and level == opts.max_cuts and bridging:
-                bridged = bridge(state, nxt)  # the path may drop or turn back before nxt
-                iterations += bridged.iterations
-                substeps += bridged.substeps
-                if bridged.reached:
-                    failed = None
-                    continue
             if not ok and not opts.monotone and level == opts.max_cuts:
+                if opts.bridge and controlled is control.IMPOSED_DISPLACEMENT and nxt > state.lam:
+                    bridged = bridge(state, nxt)  # the path may drop or turn back before nxt
+                    iterations += bridged.iterations
+                    substeps += bridged.substeps
+                    if bridged.reached:
+                        failed = None
+                        continue
                 # the last resort: damage growing monotonically within the step converges
                 # where the plain iteration oscillates (it may crack a little too much)
                 ok, u, kappa, jump, its, lam = state.iterate(constraint, True)

@@ -140,10 +140,11 @@ def run_dissipation(
     Elastic phase: the imposed displacements of ``problem.targets`` below the first crack's
     load factor, then one step to just short of it (``onset_load_factor``). Then every step
     prescribes the law's dissipated energy to grow by an increment (N mm; None:
-    ``control.default_increment``), which adapts: it starts at ``control.FIRST_FRACTION`` of it; a step that
-    needs more than ``control.TARGET_ITERATIONS`` secant iterations per substep, or is cut, makes the
-    next one smaller, and easy steps let it grow (at most twofold a step) up to ``increment``. ``StepResult.control_value`` is the imposed displacement in
-    the elastic phase and the law's dissipated energy after it.
+    ``control.default_increment``), which adapts (``control.adapted_increment``): it starts at
+    ``control.FIRST_FRACTION`` of it; a step that needs more than ``control.TARGET_ITERATIONS``
+    secant iterations per substep, or is cut, makes the next one smaller, and easy steps let it
+    grow (at most twofold a step) up to ``increment``. ``StepResult.control_value`` is the
+    imposed displacement in the elastic phase and the law's dissipated energy after it.
 
     The run ends after ``max_steps`` steps (None: ``STEPS_PER_TARGET`` x the targets), once
     lambda exceeds ``max_displacement`` (mm; None: the largest target), the load has fallen
