@@ -19,10 +19,11 @@ from latticefrac.params import resolve
 from latticefrac.scenes.fracture import panel_problem
 from latticefrac.scenes.params import PanelParams
 
-# seed 0 of benchmarks/stress/realisations.py: step 100 (0.0202 mm, 16 % of the peak) fails at
-# every cut, the residual creeping at 4e-3 while a crack runs through the ligament
-PANEL = dict(width="50", height="50", notch_depth="5", notch_width="2", min_distance="2.5", seed="0",
-             final_displacement="0.0204", steps="102", stop_fraction="0.02")  # fmt: skip
+# seed 23 of benchmarks/stress/realisations.py: step 93 (0.0188 mm) fails at every cut while a
+# crack runs through the ligament; the bridge follows it in 40 dissipation substeps, where the
+# monotone rescue fails
+PANEL = dict(width="50", height="50", notch_depth="5", notch_width="2", min_distance="2.5", seed="23",
+             final_displacement="0.019", steps="95", stop_fraction="0.02")  # fmt: skip
 
 
 def _panel(bridge: bool) -> fracture.FractureProblem:
@@ -58,9 +59,10 @@ def test_a_bridged_step_needs_no_monotone_rescue_and_ends_in_equilibrium(monkeyp
     )
     assert bridged.imposed_displacement == pytest.approx(problem.targets[bridged.step], rel=1e-12)
     assert abs(steps[-1].energy_balance_error) < 0.01
-    # without the bridge the same step converges only by monotone iterations
+    # without the bridge the monotone rescue is tried at the same step, and fails there
     unbridged, _, _ = fracture.execute(_panel(bridge=False), "auto")
-    assert any("monotone" in s.message for s in unbridged)
+    assert unbridged[-1].step == bridged.step and not unbridged[-1].converged
+    assert "did not converge" in unbridged[-1].message
 
 
 def test_bridge_must_be_a_bool():

@@ -256,9 +256,11 @@ class SecantState:
         last factor (``ratio`` (m, g): the current moduli). An iteration with the last factor
         costs about 1 / (1 + refactor_cost) of one that refactorises, so the old factor is kept
         while its residual reduction per iteration, raised to the power 1 + refactor_cost,
-        beats the reduction measured on the iteration after the last factorisation of this
-        attempt, and for at most refactor_cost iterations in a row (a fresh factor's reduction
-        changes as cracks open, so it is measured again in every attempt). A factor serves
+        beats the reduction measured on the iteration after the last factorisation, and for at
+        most refactor_cost iterations in a row. That reduction is kept from attempt to attempt
+        until the next factorisation measures it again: measuring it afresh in every attempt
+        refactorised at every attempt's second iteration (direct tension: 184 factorisations and
+        2483 iterations against 97 and 2717 when kept, 20 % of the run time). A factor serves
         at least two iterations; after that a growing residual refactorises once it exceeds
         ``TOLERATED_GROWTH`` x the smallest since the factorisation (``drift``). Decisions
         use residual reductions only, never timings, so that runs are repeatable."""
@@ -311,7 +313,6 @@ class SecantState:
         rate: float | None = None
         history = [before]
         relaxation = OpeningRelaxation(opts.relaxation)
-        self.factor_rate = None  # the reduction a fresh factor gives changes from attempt to attempt
         for k in range(1, opts.max_iterations + 1):
             refactor = self.needs_factor(rate, ratio)
             if refactor:
