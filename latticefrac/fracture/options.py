@@ -38,9 +38,10 @@ class SecantOptions:
     ``refactor_cost`` the cost of a factorisation in iterations (see
     ``SecantState.needs_factor``), which also caps the iterations on one factor. On the 100 mm
     direct-tension run (4.8k unknowns, where a factorisation costs about 8 stale-factor
-    iterations) 8, 16, 32 and 64 gave 2404, 2417, 2483 and 2508 iterations with 327, 233, 184
-    and 156 factorisations; 32 also ran the 50 random panels of
-    benchmarks/stress/realisations.py to the end. The converged states satisfy the same test;
+    iterations) 8, 16, 32 and 64 gave 2457, 2548, 2717 and 2955 iterations with 286, 165, 97
+    and 61 factorisations, and 32 ran the 50 random panels of benchmarks/stress/realisations.py
+    in the least time (10 of them: 15492 iterations and 916 factorisations against 14783 and
+    2007 at 8, 20872 and 845 at 64). The converged states satisfy the same test;
     the path between them differs, so results differ within the tolerance. Only direct solvers keep a factor;
     AMG sets up a hierarchy per iteration (unless reuse_hierarchy).
     stagnation_window: a (sub)step whose residual has not halved within this many iterations
