@@ -1,6 +1,7 @@
 """The cheaper bookkeeping of the secant iteration against the naive NumPy it replaced: the
 changed elements, the nodes whose rows are refilled, the BLAS thread limit around each solve,
-the CHOLMOD solver's reuse of its CSC view and the secant ratios evaluated at the grown points only."""
+the CHOLMOD solver's reuse of its CSC view, the secant ratios evaluated at the grown points only
+and the factor kept across attempts."""
 
 from __future__ import annotations
 
@@ -141,3 +142,37 @@ def test_secant_ratio_from_a_base_evaluates_the_grown_points_to_the_same_ratios(
     whole = state.secant_ratio(kappa)
     np.testing.assert_array_equal(state.secant_ratio(kappa, base, state.secant_ratio(base)), whole)
     assert (whole < 1).any() and (whole == 1).any() and (whole == state.floor).any()  # every branch is exercised
+
+
+def test_a_fresh_factors_reduction_is_kept_so_that_a_later_attempt_runs_on_an_earlier_factor(monkeypatch):
+    """``needs_factor`` weighs the last factor's residual reduction against the one measured right
+    after the last factorisation, kept from attempt to attempt. When it was measured afresh in
+    every attempt, an attempt whose first iteration reduced the residual always refactorised at
+    its second; now some attempts of several iterations run wholly on an earlier one's factor,
+    and the run still ends every step in equilibrium."""
+    from latticefrac import fracture
+    from latticefrac.fracture.secant import SecantState
+    from latticefrac.scenes.fracture import panel_problem
+    from latticefrac.scenes.params import DirectTensionParams
+
+    attempts: list[list[tuple[float, bool]]] = []
+    iterate, record_rate = SecantState.iterate, SecantState._record_rate
+
+    def iterate_logged(self, *args, **kwargs):
+        attempts.append([])
+        return iterate(self, *args, **kwargs)
+
+    def record_rate_logged(self, rate, refactored):
+        attempts[-1].append((rate, refactored))
+        return record_rate(self, rate, refactored)
+
+    params = DirectTensionParams(width=30.0, height=30.0, min_distance=2.0, steps=30, final_displacement=0.03)
+    solver = "cholmod" if cholmod_available() else "superlu"
+    monkeypatch.setattr(SecantState, "iterate", iterate_logged)
+    monkeypatch.setattr(SecantState, "_record_rate", record_rate_logged)
+    steps = list(fracture.run(panel_problem(params), solver=solver))
+    assert all(s.converged for s in steps) and steps[-1].cracked_gauss_points > 0
+    # _record_rate sees every iteration but an attempt's converged last one, with whether it
+    # refactorised: (rate, refactored) of iterations 1, 2, ...
+    on_an_earlier_factor = [a for a in attempts if len(a) >= 2 and a[0][0] < 1.0 and not any(r for _, r in a)]
+    assert len(on_an_earlier_factor) >= 3
