@@ -12,15 +12,17 @@ the peak, load / peak) (the saw-tooth's points lie up to its ripple above the la
 at min_distance 2 and 1.5 mm under displacement, dissipation and events (100 teeth): steps,
 secant iterations, factorisations, peak, the largest energy balance error over the steps, the
 largest one-step load drop, whether the load-point displacement goes back after the peak, and the
-dissipated energy W - P lambda / 2 (from the curve: trapezoidal external work minus the secant
-stored energy) at common displacements.
+dissipated energy D where the load-point displacement first reaches common displacements
+(``dissipated_at``; W - P lambda / 2 from the curve, trapezoidal external work minus the secant
+stored energy, goes to the JSON too).
 
 (3) The 100 mm direct-tension run of the OOFEM comparison under displacement and dissipation.
 
 JIT warm-up runs first and is reported apart. Timings: wall seconds of each run in this process,
 with the load average before and after (``uptime``).
 
-    .venv/bin/python benchmarks/bench_control.py [--skip-events] [--spacings 2,1.5] [--no-readme]
+    .venv/bin/python benchmarks/bench_control.py [--skip-events] [--spacings 2,1.5] [--panel-teeth 100[,300]]
+        [--json control.json] [--no-readme]
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ BAR_CONTROLS = {
     "cmod": {"cmod_final": 0.004, "final_displacement": 0.02},
     "events": {"teeth": 200, "final_displacement": 0.02},
 }
-PANEL_CONTROLS = {"displacement": {}, "dissipation": {}, "events": {"teeth": 100}}
+PANEL_TEETH = 100  # the scene's default
 ENERGY_AT = (0.005, 0.006, 0.008, 0.01, 0.015, 0.019)
 
 
@@ -51,6 +53,23 @@ def run_scene(name: str, overrides: dict[str, Any]) -> tuple[dict[str, Any], flo
     t0 = time.perf_counter()
     summary = scene.run(resolve(scene.params, overrides)).summary
     return summary, time.perf_counter() - t0
+
+
+def dissipated_at(displacement: Any, dissipated: Any, x: float) -> float:
+    """The dissipated energy D (N mm) where the load-point displacement first reaches ``x`` (mm)
+    along the path, interpolated linearly between the point before and the first at or beyond
+    ``x`` (the path starts at (0, 0)); nan if it never does. A path that goes back (snap-back,
+    or the events' saw-tooth, whose displacement moves back and forth from event to event) is
+    taken where it first gets there, which np.interp over a non-monotone displacement is not."""
+    d = np.concatenate([[0.0], np.asarray(displacement, dtype=float)])
+    energy = np.concatenate([[0.0], np.asarray(dissipated, dtype=float)])
+    reached = np.flatnonzero(d >= x)
+    if len(reached) == 0:
+        return float("nan")
+    j = int(reached[0])
+    if j == 0 or d[j] == d[j - 1]:
+        return float(energy[j])
+    return float(energy[j - 1] + (energy[j] - energy[j - 1]) * (x - d[j - 1]) / (d[j] - d[j - 1]))
 
 
 def curve_numbers(s: dict[str, Any]) -> dict[str, Any]:
@@ -72,6 +91,7 @@ def curve_numbers(s: dict[str, Any]) -> dict[str, Any]:
         "goes_back_after_peak": float(d[top] - d[top:].min()),
         "final_load_over_peak": float(load[-1] / load.max()),
         "curve_dissipated": {str(x): float(np.interp(x, lam, dissipated)) for x in ENERGY_AT if lam[-1] >= x},
+        "dissipated_at": {str(x): dissipated_at(d, s["curve"]["dissipated_energy"], x) for x in ENERGY_AT},
         "reported_dissipated_energy": s["dissipated_energy"],
         "warnings": s["warnings"],
     }
@@ -113,8 +133,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--spacings", default="2,1.5")
     ap.add_argument("--skip-events", action="store_true", help="no events runs on the panels (slowest)")
+    ap.add_argument("--panel-teeth", default="100", help="events on the panels: teeth per Gauss point, comma-separated")
+    ap.add_argument("--json", default="control.json", help="file name under benchmarks/results")
     ap.add_argument("--no-readme", action="store_true")
     args = ap.parse_args()
+    panel_controls: list[tuple[str, str, dict[str, Any]]] = [
+        ("displacement", "displacement", {}),
+        ("dissipation", "dissipation", {}),
+    ]
+    for teeth in (int(x) for x in args.panel_teeth.split(",")):
+        label = "events" if teeth == PANEL_TEETH else f"events, {teeth} teeth"
+        panel_controls.append((label, "events", {"teeth": teeth}))
     info, before = machine(), load_average()
     t0 = time.perf_counter()
     for control in ("displacement", "dissipation", "events"):  # JIT warm-up of every path
@@ -127,30 +156,28 @@ def main() -> None:
         bar_rows.append({"control": control, "seconds": wall, **curve_numbers(s), **bar_errors(s, control)})
         log(f"bar {control}: {bar_rows[-1]}")
     for spacing in (float(x) for x in args.spacings.split(",")):
-        for control, more in PANEL_CONTROLS.items():
+        for label, control, more in panel_controls:
             if control == "events" and args.skip_events:
                 continue
             s, wall = run_scene("double-edge-notched", {"min_distance": spacing, "control": control, **more})
-            row = {"scene": f"double-edge-notched {spacing:g} mm", "particles": s["particles"], "control": control}
+            row = {"scene": f"double-edge-notched {spacing:g} mm", "particles": s["particles"], "control": label}
             panel_rows.append({**row, "seconds": wall, **curve_numbers(s)})
-            log(f"panel {spacing} {control}: steps {s['steps']} its {s['total_iterations']} {wall:.1f} s")
+            log(f"panel {spacing} {label}: steps {s['steps']} its {s['total_iterations']} {wall:.1f} s")
     for control in ("displacement", "dissipation"):
         s, wall = run_scene("direct-tension", {"control": control})
         row = {"scene": "direct-tension", "particles": s["particles"], "control": control, "seconds": wall}
         panel_rows.append({**row, **curve_numbers(s)})
         log(f"direct tension {control}: steps {s['steps']} its {s['total_iterations']} {wall:.1f} s")
     after = load_average()
-    write_json(
-        RESULTS / "control.json", {"machine": info, "warm_up_seconds": warm, "bar": bar_rows, "panels": panel_rows}
-    )
+    write_json(RESULTS / args.json, {"machine": info, "warm_up_seconds": warm, "bar": bar_rows, "panels": panel_rows})
     for r in panel_rows:
-        energies = r["curve_dissipated"]
+        energies = r["dissipated_at"]
         r["at_0.01"] = energies.get("0.01", float("nan"))
         r["at_0.019"] = energies.get("0.019", float("nan"))
     text = (
         "`.venv/bin/python benchmarks/bench_control.py`. "
         + machine_line(info, after=after)
-        + f" Load before {before}. JIT warm-up {warm:.1f} s (apart). Data: `results/control.json`.\n\n"
+        + f" Load before {before}. JIT warm-up {warm:.1f} s (apart). Data: `results/{args.json}`.\n\n"
         "The snap-back bar (4 x 40 mm, spacing 2, l_ch 15 mm, 40 steps, residual_tolerance 1e-5) against the "
         "analytic one-layer curve (errors relative to the analytic peak load and its displacement; events: the "
         "largest distance of a point from the curve):\n\n"
@@ -168,8 +195,10 @@ def main() -> None:
                 ("s", "seconds", ".2f"),
             ],
         )
-        + "\n\nThe paper's double-edge-notched panel and the direct-tension run. Dissipated: W - P lambda / 2 "
-        "from the curve (N mm) at lambda = 0.01 and 0.019 mm:\n\n"
+        + "\n\nThe paper's double-edge-notched panel and the direct-tension run. Dissipated: the run's "
+        "dissipated energy D (N mm, `curve.dissipated_energy`) where the load-point displacement first reaches "
+        "lambda = 0.01 and 0.019 mm, interpolated between the steps (or events) around it (`dissipated_at`; "
+        "W - P lambda / 2 from the curve is in the JSON as `curve_dissipated`):\n\n"
         + table(
             panel_rows,
             [
@@ -184,7 +213,7 @@ def main() -> None:
                 ("max energy balance error", "max_energy_balance_error", ".2e"),
                 ("largest one-step drop / peak", "largest_step_drop_over_peak", ".3f"),
                 ("goes back, mm", "goes_back_after_peak", ".1e"),
-                ("dissipated at 0.01", "at_0.01", ".4f"),
+                ("D at 0.01", "at_0.01", ".4f"),
                 ("at 0.019", "at_0.019", ".4f"),
                 ("s", "seconds", ".1f"),
             ],

@@ -1,5 +1,6 @@
 """benchmarks/bench_reference.py on synthetic curves: the band of the references, a curve against
-it, the OOFEM curves it reads, the runs it asks for and its README section (no fracture run)."""
+it, the OOFEM curves it reads, the runs it asks for and its README section, and the dissipated
+energy bench_control.py reads off a path that goes back (no fracture run)."""
 
 from __future__ import annotations
 
@@ -242,3 +243,16 @@ def test_bench_oofem_measures_stored_runs_again_against_a_band_file(tmp_path):
     assert ours["side"] == "below" and ours["outside_band_over_peak"] == pytest.approx(0.20)  # 60 against 80
     bo.measure_against_band(rec, tmp_path / "none.json")  # no band file: no measure left from before
     assert "band" not in rec
+
+
+def test_bench_control_takes_the_dissipated_energy_where_the_path_first_reaches_the_displacement():
+    import bench_control as bc
+
+    # a saw-tooth path whose displacement goes back and forth: np.interp would read it at random
+    displacement = [0.4, 0.3, 0.6, 0.5, 1.2, 0.9, 1.1]
+    dissipated = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert bc.dissipated_at(displacement, dissipated, 0.2) == pytest.approx(0.0)  # between (0, 0) and the first point
+    assert bc.dissipated_at(displacement, dissipated, 0.5) == pytest.approx(1.0 + 1.0 * (0.5 - 0.3) / 0.3)
+    assert bc.dissipated_at(displacement, dissipated, 1.0) == pytest.approx(3.0 + 1.0 * (1.0 - 0.5) / 0.7)
+    assert bc.dissipated_at(displacement, dissipated, 0.6) == pytest.approx(2.0)  # exactly at a point
+    assert np.isnan(bc.dissipated_at(displacement, dissipated, 1.3))  # never reached

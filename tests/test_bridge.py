@@ -20,7 +20,7 @@ from latticefrac.scenes.fracture import panel_problem
 from latticefrac.scenes.params import PanelParams
 
 # seed 23 of benchmarks/stress/realisations.py: step 93 (0.0188 mm) fails at every cut while a
-# crack runs through the ligament; the bridge follows it in 40 dissipation substeps, where the
+# crack runs through the ligament; the bridge follows it in dissipation substeps, where the
 # monotone rescue fails
 PANEL = dict(width="50", height="50", notch_depth="5", notch_width="2", min_distance="2.5", seed="23",
              final_displacement="0.019", steps="95", stop_fraction="0.02")  # fmt: skip

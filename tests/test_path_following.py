@@ -49,6 +49,11 @@ def test_dissipation_control_follows_the_snap_back_bar_to_its_analytic_curve(law
     control = np.array(s["curve"]["control"])
     assert control[0] == 0.0 and (np.diff(control) >= 0).all() and control[-1] > 0
     assert s["curve"]["load_factor"] == s["curve"]["displacement"] == s["curve"]["imposed_displacement"]
+    # the dissipated energy after each step: nondecreasing, and once the steps are dissipation
+    # controlled (from the sixth here) the controlled quantity itself
+    dissipated = np.array(s["curve"]["dissipated_energy"])
+    assert dissipated[-1] == s["dissipated_energy"] and (np.diff(dissipated) >= 0).all()
+    np.testing.assert_allclose(dissipated[6:], control[6:], rtol=1e-6)
 
 
 def test_cmod_control_follows_the_snap_back_bar_and_steps_to_the_first_crack():
@@ -67,6 +72,9 @@ def test_events_report_the_gauges_and_the_load_factor_as_control():
     s = bar_run("events", teeth=20, final_displacement=0.01).summary
     assert s["control"]["mode"] == "events" and s["curve"]["control"] == s["curve"]["load_factor"]
     assert len(s["curve"]["crack_opening"]) == s["steps"] and max(s["curve"]["crack_opening"]) > 0
+    dissipated = np.array(s["curve"]["dissipated_energy"])
+    assert len(dissipated) == s["steps"] and dissipated[-1] == s["dissipated_energy"] > 0
+    assert (np.diff(dissipated) >= 0).all()  # each event lowers a tooth: energy is only released
 
 
 def small_panel(**more) -> FractureProblem:

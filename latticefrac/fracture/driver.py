@@ -261,6 +261,7 @@ def summarize(
             "load": loads.tolist(),
             "load_factor": disp.tolist(),
             "control": [float(s.control_value) for s in steps],
+            "dissipated_energy": [float(s.dissipated_energy) for s in steps],
             **gauge_curves(steps),
         },
         "control": control_description(getattr(steps, "control", "displacement")),
