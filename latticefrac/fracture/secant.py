@@ -260,7 +260,9 @@ class SecantState:
         most refactor_cost iterations in a row. That reduction is kept from attempt to attempt
         until the next factorisation measures it again: measuring it afresh in every attempt
         refactorised at every attempt's second iteration (direct tension: 184 factorisations and
-        2483 iterations against 97 and 2717 when kept, 20 % of the run time). A factor serves
+        2483 iterations against 97 and 2717 when kept, 20 % of the run time). Kept before
+        ``OpeningRelaxation`` and ``fracture.bridge`` existed, it failed a step of random panel
+        23; that step is now bridged (tests/test_bridge.py). A factor serves
         at least two iterations; after that a growing residual refactorises once it exceeds
         ``TOLERATED_GROWTH`` x the smallest since the factorisation (``drift``). Decisions
         use residual reductions only, never timings, so that runs are repeatable."""
@@ -312,7 +314,7 @@ class SecantState:
         scale = np.linalg.norm(internal[self.prescribed])
         rate: float | None = None
         history = [before]
-        relaxation = OpeningRelaxation(opts.relaxation)
+        relaxation = OpeningRelaxation(1.0 if monotone else opts.relaxation)  # 1: never relaxes
         for k in range(1, opts.max_iterations + 1):
             refactor = self.needs_factor(rate, ratio)
             if refactor:
@@ -345,7 +347,7 @@ class SecantState:
             rate = float(after / before) if before > 0 else 1.0
             self._record_rate(rate, refactor)
             before = after
-            if relaxation.observe(rate, g) and not monotone:
+            if relaxation.observe(rate, g):
                 x = x + relaxation.omega * (g - x)  # >= base, as x and g are
                 ratio = self.secant_ratio(x, base, base_ratio)
                 internal = self._forces(u, ratio, jump)
