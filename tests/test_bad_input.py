@@ -101,6 +101,12 @@ def test_bad_parameter_is_refused(scene, assignment, named, tmp_path, capsys):
         assert "finite" in err or "must be" in err, err
 
 
+def test_relaxation_is_refused_under_events_which_has_no_secant_iteration(tmp_path, capsys):
+    args = ["run", "tension-fracture", "--set", "control=events", "--set", "relaxation=0.3", "-q"]
+    err = _run(args, tmp_path, capsys)
+    assert "'relaxation' applies to the secant iteration" in err and "'events'" in err, err
+
+
 def test_bad_toml_files_are_refused(tmp_path, capsys):
     cases = {
         "missing.toml": (None, "scene file not found"),

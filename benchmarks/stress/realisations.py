@@ -301,6 +301,8 @@ def main():
     ap.add_argument("--out", default="realisations.json")
     ap.add_argument("--no-readme", action="store_true")
     a = ap.parse_args()
+    if a.control == "events" and a.relaxation != DEFAULT_RELAXATION:
+        ap.error("--relaxation applies to the secant iteration, which --control events does not run")
     seeds = parse_seeds(a.seeds)
     info = common.machine()
     common.log(f"{len(seeds)} seeds; {common.machine_line(info)}")

@@ -244,6 +244,11 @@ class FractureMaterialParams(Params):
                     raise InputError(
                         f"parameter {name!r} applies to control={other.value} only, but control is {mode.value!r}"
                     )
+        if mode is ControlMode.EVENTS and self.relaxation != defaults["relaxation"]:
+            raise InputError(
+                "parameter 'relaxation' applies to the secant iteration (control=displacement, cmod or "
+                "dissipation) only, but control is 'events'"
+            )
         return options
 
     def secant_options(self, **more: Any) -> SecantOptions:
